@@ -1,0 +1,143 @@
+"""The supervisor's fitness rules (sections 2.4 and 4.1) as per-step accounting.
+
+A rule set is declarative (`FitnessRules`); `params()` turns it into the flat vector that
+the compiled accounting reads, so that the world can score thousands of robots inside
+its stepping loop. The accounting state of each robot is one row of `STATE_FIELDS`.
+
+Rules, read literally:
+- every working season starts at `initial`;
+- `clear_second_reward` for each whole second without a collision (a collision restarts
+  the count);
+- `moving_second_reward` for each whole second, counted over the season, in which the
+  robot's centre moved under the network's control;
+- `streak_penalty` each time the command has been one of `streak_commands` for
+  `streak_seconds` in a row (the streak then restarts);
+- `collision_penalty` for each collision while the command is one of `punished_commands`.
+The rescue routine's steps count as the command RESCUE.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from embevo.commands import SPIN_COMMANDS, TRAVEL_COMMANDS, Command
+
+RESCUE = len(Command)
+"""Pseudo-command for steps in which the rescue routine drives the motors."""
+ALL_COMMANDS = frozenset(range(RESCUE + 1))
+
+STATE_FIELDS = ("fitness", "clear_steps", "moving_steps", "streak_steps")
+FITNESS, CLEAR_STEPS, MOVING_STEPS, STREAK_STEPS = range(len(STATE_FIELDS))
+
+(P_INITIAL, P_CLEAR_REWARD, P_MOVING_REWARD, P_COLLISION_PENALTY, P_PUNISHED,
+ P_STREAK_COMMANDS, P_STREAK_STEPS, P_STREAK_PENALTY, P_STEPS_PER_SECOND) = range(9)
+
+
+def _bitmask(commands: frozenset[int]) -> int:
+    return sum(1 << int(c) for c in commands)
+
+
+@dataclass(frozen=True)
+class FitnessRules:
+    """A supervisor rule set; see the module docstring for what each field means."""
+
+    initial: int = 0
+    clear_second_reward: int = 0
+    moving_second_reward: int = 0
+    collision_penalty: int = 0
+    punished_commands: frozenset[int] = ALL_COMMANDS
+    streak_commands: frozenset[int] = frozenset()
+    streak_seconds: float = 0.0
+    streak_penalty: int = 0
+
+    def params(self, step_seconds: float) -> np.ndarray:
+        """The rule set as the compiled accounting reads it, for a control period in s."""
+        steps_per_second = int(round(1.0 / step_seconds))
+        return np.array(
+            [self.initial, self.clear_second_reward, self.moving_second_reward,
+             self.collision_penalty, _bitmask(self.punished_commands),
+             _bitmask(self.streak_commands), int(round(self.streak_seconds * steps_per_second)),
+             self.streak_penalty, steps_per_second],
+            dtype=np.int64,
+        )
+
+    def maximum(self, season_seconds: float) -> int:
+        """The best score a season of `season_seconds` allows (no collision, no streak)."""
+        whole = int(season_seconds)
+        return self.initial + whole * (self.clear_second_reward + self.moving_second_reward)
+
+
+NON_FF = ALL_COMMANDS - {int(Command.FF)}
+
+FITNESS_PRESETS: dict[str, FitnessRules] = {
+    "chapter-exp1": FitnessRules(
+        initial=4096, clear_second_reward=10, collision_penalty=10,
+        punished_commands=frozenset(int(c) for c in TRAVEL_COMMANDS),
+        streak_commands=NON_FF, streak_seconds=15.0, streak_penalty=30,
+    ),
+    "chapter-figure6": FitnessRules(
+        initial=0, moving_second_reward=1, collision_penalty=10,
+        punished_commands=ALL_COMMANDS,
+        streak_commands=frozenset(int(c) for c in SPIN_COMMANDS),
+        streak_seconds=5.0, streak_penalty=100,
+    ),
+}
+"""Every named rule set, by the name a config gives it."""
+
+
+def new_state(robots: int, params: np.ndarray) -> np.ndarray:
+    """Accounting state of `robots` robots at the start of a working season."""
+    state = np.zeros((robots, len(STATE_FIELDS)), dtype=np.int64)
+    state[:, FITNESS] = params[P_INITIAL]
+    return state
+
+
+@numba.njit(cache=True)
+def account_step(
+    params: np.ndarray, row: np.ndarray, command: int, moving: bool, collided: bool
+) -> None:
+    """Apply one control period of the rules to one robot's state row, in place."""
+    per_second = params[P_STEPS_PER_SECOND]
+    if collided:
+        row[CLEAR_STEPS] = 0
+        if (params[P_PUNISHED] >> command) & 1:
+            row[FITNESS] -= params[P_COLLISION_PENALTY]
+    else:
+        row[CLEAR_STEPS] += 1
+        if row[CLEAR_STEPS] >= per_second:
+            row[CLEAR_STEPS] = 0
+            row[FITNESS] += params[P_CLEAR_REWARD]
+    if moving:
+        row[MOVING_STEPS] += 1
+        if row[MOVING_STEPS] % per_second == 0:
+            row[FITNESS] += params[P_MOVING_REWARD]
+    if (params[P_STREAK_COMMANDS] >> command) & 1:
+        row[STREAK_STEPS] += 1
+        if params[P_STREAK_STEPS] > 0 and row[STREAK_STEPS] >= params[P_STREAK_STEPS]:
+            row[STREAK_STEPS] = 0
+            row[FITNESS] -= params[P_STREAK_PENALTY]
+    else:
+        row[STREAK_STEPS] = 0
+
+
+@numba.njit(cache=True)
+def supervise(
+    params: np.ndarray,
+    state: np.ndarray,
+    commands: np.ndarray,
+    moving: np.ndarray,
+    collided: np.ndarray,
+) -> None:
+    """Apply one control period of the rules to every robot's state row, in place."""
+    for r in range(state.shape[0]):
+        account_step(params, state[r], commands[r], moving[r], collided[r])
+
+
+def rules_named(name: str) -> FitnessRules:
+    """The preset rule set `name`."""
+    if name not in FITNESS_PRESETS:
+        raise ValueError(f"unknown fitness rules {name!r}; allowed: {', '.join(FITNESS_PRESETS)}")
+    return FITNESS_PRESETS[name]

@@ -1,0 +1,167 @@
+"""The RAM (weightless) neural network of the navigation control (sections 2.2, 4.1).
+
+Sixteen binary sensor lines feed the network: line 2k is sensor k's "something within
+range" bit and line 2k+1 its "something within half the range" bit, so an input is a
+16-bit integer `code` whose bit i is line i. There are `groups` discriminators, one per
+command, each of `neurons` RAM neurons with `inputs` inputs. The neuron at position j of
+every group reads the same lines (the connectivity matrix). A neuron fires when its bit at
+the address formed by its inputs is 1; each group's adder counts its firing neurons, and
+winner-takes-all picks the largest count, ties to the lowest command index.
+
+Network bits are laid out group after group, neuron after neuron, address after address:
+bit (g * neurons + j) * 2**inputs + address belongs to neuron j of group g.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from embevo.commands import COMMAND_COUNT
+from embevo.genome import SENSOR_COUNT
+
+LINE_COUNT = 2 * SENSOR_COUNT
+CODE_COUNT = 1 << LINE_COUNT
+ALL_CODES = np.arange(CODE_COUNT, dtype=np.uint32)
+
+
+@dataclass(frozen=True)
+class NetworkSpec:
+    """The size of a RAM network: discriminators x neurons x inputs per neuron."""
+
+    groups: int = COMMAND_COUNT
+    neurons: int = 7
+    inputs: int = 2
+
+    def __post_init__(self) -> None:
+        if not 1 <= self.groups <= COMMAND_COUNT:
+            raise ValueError(f"groups must be 1..{COMMAND_COUNT}, got {self.groups}")
+        if self.neurons < 1:
+            raise ValueError(f"neurons must be positive, got {self.neurons}")
+        if not 1 <= self.inputs <= LINE_COUNT:
+            raise ValueError(f"inputs must be 1..{LINE_COUNT}, got {self.inputs}")
+        if self.neurons * self.inputs < SENSOR_COUNT:
+            raise ValueError(
+                f"{self.neurons} neurons x {self.inputs} inputs cannot cover "
+                f"{SENSOR_COUNT} sensors; need neurons * inputs >= {SENSOR_COUNT}"
+            )
+
+    @property
+    def bits_per_neuron(self) -> int:
+        return 1 << self.inputs
+
+    @property
+    def total_bits(self) -> int:
+        return self.groups * self.neurons * self.bits_per_neuron
+
+
+def sensor_of_line(line: int) -> int:
+    """The sensor (0-based) whose 2-bit code contains sensor line `line`."""
+    return line // 2
+
+
+def connectivity_matrix(spec: NetworkSpec, rng: np.random.Generator) -> np.ndarray:
+    """A random connectivity matrix (neurons, inputs) of sensor lines, shared by all robots.
+
+    Each neuron reads distinct lines, and every sensor feeds at least one line somewhere,
+    so that no sensor is invisible to the network whatever the chromosome.
+    """
+    for _ in range(10_000):
+        matrix = np.stack(
+            [rng.choice(LINE_COUNT, size=spec.inputs, replace=False) for _ in range(spec.neurons)]
+        )
+        if len(np.unique(matrix // 2)) == SENSOR_COUNT:
+            return matrix.astype(np.int64)
+    raise RuntimeError("could not draw a connectivity matrix covering every sensor")
+
+
+def neuron_addresses(connectivity: np.ndarray, codes: np.ndarray) -> np.ndarray:
+    """The RAM address each neuron position reads for each code, shape (neurons, len(codes))."""
+    codes = np.asarray(codes, dtype=np.uint32)
+    lines = (codes[None, None, :] >> connectivity[:, :, None].astype(np.uint32)) & 1
+    weights = (1 << np.arange(connectivity.shape[1], dtype=np.uint32))[None, :, None]
+    return (lines * weights).sum(axis=1).astype(np.intp)
+
+
+def evaluate(
+    spec: NetworkSpec, connectivity: np.ndarray, network_bits: np.ndarray, code: int
+) -> int:
+    """Reference evaluation of one input, written as the chapter's Figure 3 reads."""
+    best_group, best_count = 0, -1
+    for g in range(spec.groups):
+        count = 0
+        for j in range(spec.neurons):
+            address = 0
+            for i in range(spec.inputs):
+                address |= ((code >> int(connectivity[j, i])) & 1) << i
+            count += int(network_bits[(g * spec.neurons + j) * spec.bits_per_neuron + address])
+        if count > best_count:
+            best_group, best_count = g, count
+    return best_group
+
+
+def compile_tables(
+    spec: NetworkSpec, connectivity: np.ndarray, network_bits: np.ndarray
+) -> np.ndarray:
+    """The command for each of the 2**16 codes, for one network or a stack of them.
+
+    `network_bits` is (total_bits,) or (P, total_bits); the result is (65536,) or
+    (P, 65536) uint8. Equal to `evaluate` on every input.
+    """
+    bits = np.asarray(network_bits, dtype=np.uint8)
+    single = bits.ndim == 1
+    bits = np.ascontiguousarray(
+        bits.reshape(-1, spec.groups, spec.neurons, spec.bits_per_neuron)
+    )
+    tables = _winners(bits, _all_addresses(connectivity))
+    return tables[0] if single else tables
+
+
+def _all_addresses(connectivity: np.ndarray) -> np.ndarray:
+    key = connectivity.tobytes() + bytes(connectivity.shape)
+    if key not in _ADDRESS_CACHE:
+        _ADDRESS_CACHE.clear()
+        _ADDRESS_CACHE[key] = np.ascontiguousarray(neuron_addresses(connectivity, ALL_CODES))
+    return _ADDRESS_CACHE[key]
+
+
+_ADDRESS_CACHE: dict[bytes, np.ndarray] = {}
+
+
+@numba.njit(cache=True, parallel=True)
+def _winners(bits: np.ndarray, addresses: np.ndarray) -> np.ndarray:
+    """Adders and winner-takes-all for every code of every network in the stack."""
+    networks, groups, neurons, _ = bits.shape
+    tables = np.zeros((networks, addresses.shape[1]), dtype=np.uint8)
+    for p in numba.prange(networks):
+        for code in range(addresses.shape[1]):
+            best_group, best_count = 0, -1
+            for g in range(groups):
+                count = 0
+                for j in range(neurons):
+                    count += bits[p, g, j, addresses[j, code]]
+                if count > best_count:
+                    best_group, best_count = g, count
+            tables[p, code] = best_group
+    return tables
+
+
+def train(
+    spec: NetworkSpec,
+    connectivity: np.ndarray,
+    network_bits: np.ndarray,
+    code: int,
+    command: int,
+) -> np.ndarray:
+    """RAM training: a copy of the network whose discriminator `command` learns `code`.
+
+    The neurons of group `command` write 1 at the address `code` forms; the other groups
+    are left alone, as a RAM network is trained (Ludermir et al., 1999).
+    """
+    bits = np.array(network_bits, dtype=np.uint8, copy=True)
+    addresses = neuron_addresses(connectivity, np.array([code]))[:, 0]
+    for j, address in enumerate(addresses):
+        bits[(command * spec.neurons + j) * spec.bits_per_neuron + address] = 1
+    return bits
