@@ -25,6 +25,7 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/core.py
+	$(BIN)/python benchmarks/sim_throughput.py
 
 clean:
 	rm -rf $(VENV) results .pytest_cache

@@ -1,0 +1,81 @@
+"""Benchmark of the working-season simulator.
+
+Six robots with random compiled Experiment 1 networks in the complex arena, medium
+range, a 60 s working season. Prints robot-steps per second and the factor over real
+time (simulated arena-seconds per wall second) for B = 1 and B = 64 arenas in one
+process, and the first-call time: cold (numba compiles) and warm (from numba's cache).
+Run: .venv/bin/python benchmarks/sim_throughput.py
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+from embevo.fitness import rules_named
+from embevo.ramnet import NetworkSpec, compile_tables, connectivity_matrix
+from embevo.world import BatchWorld, SensorModel, load_arena
+
+ROBOTS, SEASON, STEP = 6, 60.0, 0.01
+
+
+def make_world(arenas: int) -> BatchWorld:
+    rng = np.random.default_rng(arenas)
+    spec = NetworkSpec()
+    tables = compile_tables(spec, connectivity_matrix(spec, rng),
+                            rng.integers(0, 2, size=(arenas * ROBOTS, spec.total_bits),
+                                         dtype=np.uint8))
+    world = BatchWorld(load_arena("complex"), rules_named("chapter-exp1"), arenas=arenas,
+                       robots=ROBOTS, seed=arenas,
+                       sensors=SensorModel("medium", noise_sd=0.005, false_rate=0.001))
+    world.configure(tables.reshape(arenas, ROBOTS, -1))
+    return world
+
+
+def first_call() -> float:
+    start = time.perf_counter()
+    make_world(1).working_season(0.1)
+    return time.perf_counter() - start
+
+
+def measure(arenas: int, repeats: int = 3) -> float:
+    world = make_world(arenas)
+    world.working_season(0.1)
+    best = min(_timed(world) for _ in range(repeats))
+    return best
+
+
+def _timed(world: BatchWorld) -> float:
+    start = time.perf_counter()
+    world.working_season(SEASON)
+    return time.perf_counter() - start
+
+
+def main() -> None:
+    if "--first-call" in sys.argv:
+        print(f"{first_call():.3f}")
+        return
+    with tempfile.TemporaryDirectory() as cache:
+        env = {**os.environ, "NUMBA_CACHE_DIR": cache}
+        cmd = [sys.executable, __file__, "--first-call"]
+        cold = float(subprocess.run(cmd, env=env, capture_output=True, text=True,
+                                    check=True).stdout)
+        warm = float(subprocess.run(cmd, env=env, capture_output=True, text=True,
+                                    check=True).stdout)
+    print(f"first call, cold (numba compiles) : {cold:6.2f} s")
+    print(f"first call, warm (numba cache)    : {warm:6.2f} s")
+    for arenas in (1, 64):
+        wall = measure(arenas)
+        steps = arenas * ROBOTS * SEASON / STEP
+        print(f"B = {arenas:3d}: {steps / wall:12,.0f} robot-steps/s, "
+              f"{arenas * SEASON / wall:10,.0f} x real time "
+              f"({arenas} x {SEASON:.0f} s season in {wall:.3f} s)")
+
+
+if __name__ == "__main__":
+    main()

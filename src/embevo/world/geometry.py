@@ -1,0 +1,59 @@
+"""Compiled geometric primitives: closest points, ray casts against segments and discs."""
+
+from __future__ import annotations
+
+import math
+
+import numba
+
+
+@numba.njit(cache=True, inline="always")
+def closest_on_segment(px: float, py: float, ax: float, ay: float, bx: float, by: float):
+    """The point of segment a-b closest to p."""
+    ex, ey = bx - ax, by - ay
+    length2 = ex * ex + ey * ey
+    t = 0.0 if length2 == 0.0 else ((px - ax) * ex + (py - ay) * ey) / length2
+    t = min(1.0, max(0.0, t))
+    return ax + t * ex, ay + t * ey
+
+
+@numba.njit(cache=True, inline="always")
+def segment_distance(px: float, py: float, ax: float, ay: float, bx: float, by: float) -> float:
+    """Distance from point p to segment a-b."""
+    cx, cy = closest_on_segment(px, py, ax, ay, bx, by)
+    return math.hypot(px - cx, py - cy)
+
+
+@numba.njit(cache=True, inline="always")
+def ray_segment(ox: float, oy: float, dx: float, dy: float,
+                ax: float, ay: float, bx: float, by: float) -> float:
+    """Distance along the unit ray o + t d to segment a-b; infinity when it misses."""
+    ex, ey = bx - ax, by - ay
+    denom = dx * ey - dy * ex
+    if abs(denom) < 1e-12:
+        return math.inf
+    wx, wy = ax - ox, ay - oy
+    t = (wx * ey - wy * ex) / denom
+    u = (wx * dy - wy * dx) / denom
+    if t < 0.0 or u < 0.0 or u > 1.0:
+        return math.inf
+    return t
+
+
+@numba.njit(cache=True, inline="always")
+def ray_disc(ox: float, oy: float, dx: float, dy: float,
+             cx: float, cy: float, r: float) -> float:
+    """Distance along the unit ray o + t d to the edge of disc (c, r); infinity on a miss."""
+    fx, fy = ox - cx, oy - cy
+    b = fx * dx + fy * dy
+    c = fx * fx + fy * fy - r * r
+    disc = b * b - c
+    if disc < 0.0:
+        return math.inf
+    root = math.sqrt(disc)
+    t = -b - root
+    if t >= 0.0:
+        return t
+    if c <= 0.0:
+        return 0.0
+    return math.inf

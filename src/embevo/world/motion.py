@@ -1,0 +1,46 @@
+"""The motor drive (Figure 7) and the kinematics of a two-wheeled disc robot."""
+
+from __future__ import annotations
+
+import math
+
+import numba
+
+from embevo.commands import Command
+
+FF, TLS1, TRS1, TRS2, TLS2, TRL, TLL = (int(c) for c in Command)
+
+
+@numba.njit(cache=True, inline="always")
+def wheel_speeds(command: int, fast: float, medium: float):
+    """(left, right) wheel velocities in m/s for a command.
+
+    FF drives both wheels at Fast; spins turn on the spot at Medium; TRL / TLL brake one
+    wheel and drive the other at Fast, an arc about the braked wheel.
+    """
+    if command == FF:
+        return fast, fast
+    if command == TLS1 or command == TLS2:
+        return -medium, medium
+    if command == TRS1 or command == TRS2:
+        return medium, -medium
+    if command == TRL:
+        return fast, 0.0
+    if command == TLL:
+        return 0.0, fast
+    return 0.0, 0.0
+
+
+@numba.njit(cache=True, inline="always")
+def integrate(x: float, y: float, heading: float, left: float, right: float,
+              wheel_base: float, dt: float):
+    """The pose after dt s at constant wheel speeds (exact arc integration)."""
+    v = 0.5 * (left + right)
+    omega = (right - left) / wheel_base
+    if abs(omega) < 1e-12:
+        return x + v * math.cos(heading) * dt, y + v * math.sin(heading) * dt, heading
+    new_heading = heading + omega * dt
+    radius = v / omega
+    x += radius * (math.sin(new_heading) - math.sin(heading))
+    y -= radius * (math.cos(new_heading) - math.cos(heading))
+    return x, y, math.atan2(math.sin(new_heading), math.cos(new_heading))

@@ -1,0 +1,41 @@
+"""Counter-based random numbers for compiled code.
+
+Each draw is a hash of (arena seed, clock, robot, channel), so an arena's noise does not
+depend on which other arenas share its batch or on thread scheduling: one seed fixes a run.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+_MIX1 = np.uint64(0xBF58476D1CE4E5B9)
+_MIX2 = np.uint64(0x94D049BB133111EB)
+
+
+@numba.njit(cache=True, inline="always")
+def splitmix(z: np.uint64) -> np.uint64:
+    """The splitmix64 finaliser: a bijective scramble of 64 bits."""
+    z = z + _GOLDEN
+    z = (z ^ (z >> np.uint64(30))) * _MIX1
+    z = (z ^ (z >> np.uint64(27))) * _MIX2
+    return z ^ (z >> np.uint64(31))
+
+
+@numba.njit(cache=True, inline="always")
+def uniform(seed: np.uint64, clock: np.int64, robot: np.int64, channel: np.int64) -> float:
+    """A uniform draw in [0, 1) for this arena, step, robot and channel."""
+    z = splitmix(seed ^ splitmix(np.uint64(clock)))
+    z = splitmix(z ^ np.uint64(robot * 64 + channel))
+    return float(z >> np.uint64(11)) * (1.0 / 9007199254740992.0)
+
+
+@numba.njit(cache=True, inline="always")
+def normal(seed: np.uint64, clock: np.int64, robot: np.int64, channel: np.int64) -> float:
+    """A standard normal draw (Box-Muller over two uniform channels)."""
+    u1 = uniform(seed, clock, robot, 2 * channel)
+    u2 = uniform(seed, clock, robot, 2 * channel + 1)
+    return math.sqrt(-2.0 * math.log(1.0 - u1)) * math.cos(2.0 * math.pi * u2)

@@ -1,0 +1,109 @@
+import numpy as np
+import pytest
+
+from embevo.ramnet import NetworkSpec, compile_tables, connectivity_matrix
+from embevo.world import ArenaError, BatchWorld, SensorModel, load_arena
+from embevo.world.arena import arena_files, build_arena
+from embevo.world.recording import Recording
+from tests.worldkit import EXP1
+
+SPEC = NetworkSpec()
+
+
+def random_tables(rng, count):
+    connectivity = connectivity_matrix(SPEC, rng)
+    bits = rng.integers(0, 2, size=(count, SPEC.total_bits), dtype=np.uint8)
+    return compile_tables(SPEC, connectivity, bits)
+
+
+def test_arena_b_of_a_batch_follows_its_trajectory_alone():
+    arena = load_arena("complex")
+    seeds = [np.random.SeedSequence(100 + b) for b in range(4)]
+    tables = random_tables(np.random.default_rng(1), 24).reshape(4, 6, -1)
+    noisy = SensorModel(noise_sd=0.005, false_rate=0.002)
+    batch = BatchWorld(arena, EXP1, arenas=4, seed=seeds, sensors=noisy)
+    batch.configure(tables)
+    alone = BatchWorld(arena, EXP1, arenas=1, seed=[seeds[2]], sensors=noisy)
+    alone.configure(tables[2:3])
+    for _ in range(2):
+        together = batch.working_season(20.0)
+        single = alone.working_season(20.0)
+        np.testing.assert_array_equal(batch.pose[2], alone.pose[0])
+        np.testing.assert_array_equal(together.fitness[2], single.fitness[0])
+        np.testing.assert_array_equal(together.collisions[2], single.collisions[0])
+
+
+def test_same_seed_same_season_and_state_restores():
+    arena = load_arena("simple")
+    tables = random_tables(np.random.default_rng(2), 6)
+    worlds = [BatchWorld(arena, EXP1, seed=9, sensors=SensorModel(noise_sd=0.005))
+              for _ in range(2)]
+    for w in worlds:
+        w.configure(tables)
+    saved = worlds[0].state()
+    first = worlds[0].working_season(10.0)
+    worlds[1].restore(saved)
+    second = worlds[1].working_season(10.0)
+    np.testing.assert_array_equal(first.fitness, second.fitness)
+    np.testing.assert_array_equal(worlds[0].pose, worlds[1].pose)
+
+
+def test_recording_follows_the_bodies():
+    world = BatchWorld(load_arena("simple"), EXP1, arenas=3, seed=4)
+    world.configure(random_tables(np.random.default_rng(3), 6))
+    result = world.working_season(5.0, record=Recording(every=10, arenas=(1, 2)))
+    trajectory = result.trajectory
+    assert trajectory.pose.shape == (2, 50, 6, 3)
+    assert np.abs(trajectory.pose[1, -1, :, :2] - world.pose[2, :, :2]).max() < 0.03
+    assert world.working_season(1.0).trajectory is None
+    with pytest.raises(ValueError, match="arenas 0..2"):
+        world.working_season(1.0, record=Recording(arenas=(5,)))
+
+
+def test_start_poses_are_seeded_clear_and_apart():
+    arena = load_arena("complex")
+    a = BatchWorld(arena, EXP1, arenas=8, seed=5).pose
+    b = BatchWorld(arena, EXP1, arenas=8, seed=5).pose
+    np.testing.assert_array_equal(a, b)
+    for poses in a:
+        for x, y, _ in poses:
+            assert arena.clearance(x, y) > 0.1 and not arena.inside_obstacle(x, y)
+        gaps = np.linalg.norm(poses[:, None, :2] - poses[None, :, :2], axis=-1)
+        assert gaps[~np.eye(6, dtype=bool)].min() > 0.2
+
+
+@pytest.mark.parametrize("name", sorted(arena_files()))
+def test_every_shipped_arena_loads_and_is_25_m(name):
+    arena = load_arena(name)
+    assert (arena.width, arena.height) == (2.5, 2.5)
+    assert arena.obstacle_perimeter() > 0
+
+
+def test_shipped_arenas_are_the_two_of_the_chapter():
+    assert set(arena_files()) == {"simple", "complex"}
+    simple, complex_ = load_arena("simple"), load_arena("complex")
+    assert complex_.obstacle_perimeter() >= 2 * simple.obstacle_perimeter()
+
+
+@pytest.mark.parametrize("data,message", [
+    ({"name": "x", "cylinders": [{"centre": [2.45, 1.0], "radius": 0.1}]}, "cylinders[0]"),
+    ({"name": "x", "walls": [{"start": [0.5, 0.5], "end": [3.0, 0.5]}]}, "walls[0].end"),
+    ({"name": "x", "boxes": [{"centre": [1, 1], "size": [0.3, 0.3], "colour": 1}]},
+     "boxes.0.colour"),
+    ({"name": "x", "cylinders": [{"centre": [1.0, 1.0], "radius": -1}]}, "cylinders.0.radius"),
+    ({"name": "x", "width": 0.5, "height": 0.5}, "no room for 6 robots"),
+])
+def test_bad_arenas_are_rejected_naming_the_field(data, message):
+    with pytest.raises(ArenaError, match=message.replace("[", r"\[").replace(".", r"\.")):
+        build_arena(data, "test.toml")
+
+
+def test_unknown_arena_name_lists_the_shipped_ones(tmp_path):
+    with pytest.raises(ArenaError, match="shipped: complex, simple"):
+        load_arena("maze")
+    with pytest.raises(ArenaError, match="does not exist"):
+        load_arena(tmp_path / "missing.toml")
+    bad = tmp_path / "bad.toml"
+    bad.write_text("name = ")
+    with pytest.raises(ArenaError, match="not valid TOML"):
+        load_arena(bad)

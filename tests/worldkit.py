@@ -1,0 +1,37 @@
+"""Helpers for world tests: small arenas and robots driving one command."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from embevo.fitness import rules_named
+from embevo.ramnet import CODE_COUNT
+from embevo.world import BatchWorld, SensorModel
+from embevo.world.arena import build_arena
+
+EXP1 = rules_named("chapter-exp1")
+
+
+def open_arena(size: float = 20.0, cylinders=(), walls=()):
+    data = {"name": "open", "width": size, "height": size,
+            "cylinders": [{"centre": c, "radius": r} for c, r in cylinders],
+            "walls": [{"start": s, "end": e} for s, e in walls]}
+    return build_arena(data, robots=1)
+
+
+def world_with(arena, poses, command=0, sensors=SensorModel(), seed=0):
+    world = BatchWorld(arena, EXP1, arenas=1, robots=len(poses), seed=seed, sensors=sensors)
+    world.pose[0] = np.asarray(poses, dtype=float)
+    drive(world, command)
+    return world
+
+
+def drive(world, command):
+    world.configure(np.full((world.robots, CODE_COUNT), int(command), dtype=np.uint8))
+
+
+def advance(world, steps):
+    score = np.zeros((world.arenas, world.robots, 4), dtype=np.int64)
+    distance = np.zeros((world.arenas, world.robots))
+    world.step(steps, score, distance)
+    return distance
