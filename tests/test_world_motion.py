@@ -44,7 +44,8 @@ def test_txs2_keeps_turning_for_200_ms(command, sign):
 def wheel(pose, side):
     x, y, heading = pose
     offset = -math.pi / 2 if side == "right" else math.pi / 2
-    return np.array([x + L / 2 * math.cos(heading + offset), y + L / 2 * math.sin(heading + offset)])
+    return np.array([x + L / 2 * math.cos(heading + offset),
+                     y + L / 2 * math.sin(heading + offset)])
 
 
 @pytest.mark.parametrize("command,braked,sign", [(Command.TRL, "right", -1),

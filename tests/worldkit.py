@@ -19,7 +19,8 @@ def open_arena(size: float = 20.0, cylinders=(), walls=()):
     return build_arena(data, robots=1)
 
 
-def world_with(arena, poses, command=0, sensors=SensorModel(), seed=0):
+def world_with(arena, poses, command=0, sensors=None, seed=0):
+    sensors = sensors or SensorModel()
     world = BatchWorld(arena, EXP1, arenas=1, robots=len(poses), seed=seed, sensors=sensors)
     world.pose[0] = np.asarray(poses, dtype=float)
     drive(world, command)
