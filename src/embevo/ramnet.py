@@ -38,8 +38,8 @@ class NetworkSpec:
     def __post_init__(self) -> None:
         if not 1 <= self.groups <= COMMAND_COUNT:
             raise ValueError(f"groups must be 1..{COMMAND_COUNT}, got {self.groups}")
-        if self.neurons < 1:
-            raise ValueError(f"neurons must be positive, got {self.neurons}")
+        if not 1 <= self.neurons <= 255:
+            raise ValueError(f"neurons must be 1..255, got {self.neurons}")
         if not 1 <= self.inputs <= LINE_COUNT:
             raise ValueError(f"inputs must be 1..{LINE_COUNT}, got {self.inputs}")
         if self.neurons * self.inputs < SENSOR_COUNT:
@@ -132,16 +132,26 @@ _ADDRESS_CACHE: dict[bytes, np.ndarray] = {}
 
 @numba.njit(cache=True, parallel=True)
 def _winners(bits: np.ndarray, addresses: np.ndarray) -> np.ndarray:
-    """Adders and winner-takes-all for every code of every network in the stack."""
-    networks, groups, neurons, _ = bits.shape
+    """Adders and winner-takes-all for every code of every network in the stack.
+
+    The groups' adders run side by side in one 64-bit word, eight bits a group: the
+    word for neuron position j and address a holds bit (g, j, a) at bit 8 g.
+    """
+    networks, groups, neurons, width = bits.shape
     tables = np.zeros((networks, addresses.shape[1]), dtype=np.uint8)
     for p in numba.prange(networks):
+        words = np.zeros((neurons, width), dtype=np.uint64)
+        for j in range(neurons):
+            for a in range(width):
+                for g in range(groups):
+                    words[j, a] |= np.uint64(bits[p, g, j, a]) << np.uint64(8 * g)
         for code in range(addresses.shape[1]):
+            total = np.uint64(0)
+            for j in range(neurons):
+                total += words[j, addresses[j, code]]
             best_group, best_count = 0, -1
             for g in range(groups):
-                count = 0
-                for j in range(neurons):
-                    count += bits[p, g, j, addresses[j, code]]
+                count = int((total >> np.uint64(8 * g)) & np.uint64(0xFF))
                 if count > best_count:
                     best_group, best_count = g, count
             tables[p, code] = best_group

@@ -1,0 +1,1 @@
+"""The monitor: listens to the radio and records everything (section 3)."""

@@ -1,0 +1,205 @@
+"""Radio frames and their codec.
+
+On air a frame is: type (1 byte), source (1), sequence number (2), payload length (2),
+payload, CRC-16/CCITT-FALSE over everything before it (2); integers big-endian.
+Chromosomes travel packed eight bits to a byte after a 2-byte bit count. Decoding bad
+bytes raises `FrameError` and nothing else.
+"""
+
+from __future__ import annotations
+
+import binascii
+import struct
+from dataclasses import dataclass, field
+from enum import IntEnum
+
+import numpy as np
+
+HEADER = struct.Struct(">BBHH")
+CRC = struct.Struct(">H")
+OVERHEAD = HEADER.size + CRC.size
+
+
+class FrameError(ValueError):
+    """Bytes that are not a valid frame (bad CRC, bad length, unknown type, bad payload)."""
+
+
+class FrameType(IntEnum):
+    STOP = 1
+    MATING_CALL = 2
+    DONE = 3
+    START = 4
+    EXPERIMENT_START = 5
+    EXPERIMENT_STOP = 6
+
+
+ROLES = ("survive", "mate", "copy", "keep")
+NO_PARTNER = 0
+
+
+@dataclass(frozen=True)
+class Stop:
+    """Robot 1's timer has ended the working season of `generation`: stop, start mating."""
+
+    generation: int
+
+
+@dataclass(frozen=True)
+class MatingCall:
+    """A robot shouts its identification, fitness, selection score and chromosome."""
+
+    robot: int
+    generation: int
+    fitness: int
+    score: float
+    chromosome: np.ndarray = field(compare=False)
+
+    def __eq__(self, other: object) -> bool:
+        return (isinstance(other, MatingCall)
+                and (self.robot, self.generation, self.fitness, self.score)
+                == (other.robot, other.generation, other.fitness, other.score)
+                and np.array_equal(self.chromosome, other.chromosome))
+
+    __hash__ = None  # type: ignore[assignment]
+
+
+@dataclass(frozen=True)
+class Done:
+    """A robot has chosen (role, partner id or 0), mated and reconfigured."""
+
+    generation: int
+    role: str
+    partner: int = NO_PARTNER
+
+
+@dataclass(frozen=True)
+class Start:
+    """The mating season of `generation` is over: start the next working season."""
+
+    generation: int
+
+
+@dataclass(frozen=True)
+class ExperimentStart:
+    """The monitor starts an experiment (or resumes it at `generation`)."""
+
+    generation: int = 0
+
+
+@dataclass(frozen=True)
+class ExperimentStop:
+    """The monitor stops the experiment."""
+
+
+Body = Stop | MatingCall | Done | Start | ExperimentStart | ExperimentStop
+
+
+@dataclass(frozen=True)
+class Frame:
+    """A frame on air: who sent it, its sequence number, and what it says."""
+
+    source: int
+    seq: int
+    body: Body
+
+    @property
+    def kind(self) -> FrameType:
+        return _TYPE_OF[type(self.body)]
+
+
+_TYPE_OF = {Stop: FrameType.STOP, MatingCall: FrameType.MATING_CALL, Done: FrameType.DONE,
+            Start: FrameType.START, ExperimentStart: FrameType.EXPERIMENT_START,
+            ExperimentStop: FrameType.EXPERIMENT_STOP}
+
+
+def crc16(data: bytes) -> int:
+    """CRC-16/CCITT-FALSE (polynomial 0x1021, initial value 0xFFFF)."""
+    return binascii.crc_hqx(data, 0xFFFF)
+
+
+def pack_chromosome(bits: np.ndarray) -> bytes:
+    bits = np.asarray(bits, dtype=np.uint8)
+    return struct.pack(">H", len(bits)) + np.packbits(bits).tobytes()
+
+
+def unpack_chromosome(data: bytes) -> np.ndarray:
+    if len(data) < 2:
+        raise FrameError("chromosome field too short")
+    (count,) = struct.unpack(">H", data[:2])
+    packed = data[2:]
+    if len(packed) != (count + 7) // 8:
+        raise FrameError(f"chromosome of {count} bits cannot be {len(packed)} bytes")
+    return np.unpackbits(np.frombuffer(packed, dtype=np.uint8))[:count].copy()
+
+
+_GEN = struct.Struct(">I")
+_CALL = struct.Struct(">BIid")
+_DONE = struct.Struct(">IBB")
+
+
+def _payload(body: Body) -> bytes:
+    match body:
+        case Stop(generation=g) | Start(generation=g) | ExperimentStart(generation=g):
+            return _GEN.pack(g)
+        case MatingCall():
+            return (_CALL.pack(body.robot, body.generation, body.fitness, body.score)
+                    + pack_chromosome(body.chromosome))
+        case Done():
+            return _DONE.pack(body.generation, ROLES.index(body.role), body.partner)
+        case ExperimentStop():
+            return b""
+    raise TypeError(f"not a frame body: {body!r}")
+
+
+def encode(frame: Frame) -> bytes:
+    """The bytes of `frame` on air, CRC last."""
+    payload = _payload(frame.body)
+    head = HEADER.pack(frame.kind, frame.source, frame.seq & 0xFFFF, len(payload)) + payload
+    return head + CRC.pack(crc16(head))
+
+
+def _body(kind: int, payload: bytes) -> Body:
+    try:
+        kind = FrameType(kind)
+    except ValueError:
+        raise FrameError(f"unknown frame type {kind}") from None
+    try:
+        if kind in (FrameType.STOP, FrameType.START, FrameType.EXPERIMENT_START):
+            (g,) = _GEN.unpack(payload)
+            return {FrameType.STOP: Stop, FrameType.START: Start,
+                    FrameType.EXPERIMENT_START: ExperimentStart}[kind](g)
+        if kind == FrameType.MATING_CALL:
+            robot, generation, fitness, score = _CALL.unpack(payload[: _CALL.size])
+            return MatingCall(robot, generation, fitness, score,
+                              unpack_chromosome(payload[_CALL.size :]))
+        if kind == FrameType.DONE:
+            generation, role, partner = _DONE.unpack(payload)
+            if role >= len(ROLES):
+                raise FrameError(f"unknown role {role}")
+            return Done(generation, ROLES[role], partner)
+        if payload:
+            raise FrameError("EXPERIMENT_STOP carries no payload")
+        return ExperimentStop()
+    except struct.error as error:
+        raise FrameError(f"bad {kind.name} payload: {error}") from None
+
+
+def decode(data: bytes) -> Frame:
+    """The frame in `data`; `FrameError` if the bytes are not exactly one valid frame."""
+    data = bytes(data)
+    if len(data) < OVERHEAD:
+        raise FrameError(f"{len(data)} bytes is shorter than any frame")
+    (crc,) = CRC.unpack(data[-CRC.size :])
+    if crc16(data[: -CRC.size]) != crc:
+        raise FrameError("CRC mismatch")
+    kind, source, seq, length = HEADER.unpack(data[: HEADER.size])
+    payload = data[HEADER.size : -CRC.size]
+    if len(payload) != length:
+        raise FrameError(f"payload is {len(payload)} bytes, header says {length}")
+    return Frame(source, seq, _body(kind, payload))
+
+
+def airtime(data: bytes | int, bit_rate: float = 1200.0, bits_per_byte: int = 10) -> float:
+    """Seconds a frame of `data` (or of that many bytes) takes on air."""
+    size = data if isinstance(data, int) else len(data)
+    return size * bits_per_byte / bit_rate

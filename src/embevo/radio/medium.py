@@ -1,0 +1,219 @@
+"""A simulated shared radio medium with its own clock (section 3: 418 MHz AM, 1.2 kbit/s).
+
+Every node hears every other node. A frame occupies the channel for its airtime at
+`bit_rate` bits/s and `bits_per_byte` bits a byte (start and stop bits). Overlapping
+transmissions collide and are lost to every receiver, so a node never receives while it
+transmits (half-duplex follows: what it would hear overlaps its own frame). Each
+reception is independently lost with probability `loss`, damaged with probability
+`corruption` (1 to 3 bits flipped, which CRC-16 always catches), and delivered twice
+with probability `duplication`. Dead nodes neither send nor hear. Everything random
+comes from the generator given.
+"""
+
+from __future__ import annotations
+
+import heapq
+import itertools
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from embevo.radio.frames import airtime
+from embevo.radio.transport import Node
+
+
+@dataclass(frozen=True)
+class MediumConfig:
+    """How the simulated radio behaves; rates are per frame and receiver."""
+
+    bit_rate: float = 1200.0
+    bits_per_byte: int = 10
+    loss: float = 0.0
+    corruption: float = 0.0
+    duplication: float = 0.0
+    duplicate_delay: float = 0.005
+
+    def __post_init__(self) -> None:
+        for name in ("loss", "corruption", "duplication"):
+            value = getattr(self, name)
+            if not 0.0 <= value <= 1.0:
+                raise ValueError(f"radio {name} must be within 0..1, got {value}")
+        if self.bit_rate <= 0 or self.bits_per_byte < 1:
+            raise ValueError("radio bit_rate and bits_per_byte must be positive")
+
+
+@dataclass
+class Transmission:
+    sender: int
+    data: bytes
+    start: float
+    end: float
+    collided: bool = False
+
+
+@dataclass
+class MediumStats:
+    """What happened on air: frames sent, collided, lost, damaged, duplicated."""
+
+    sent: int = 0
+    collided: int = 0
+    lost: int = 0
+    damaged: int = 0
+    duplicated: int = 0
+    log: list[Transmission] = field(default_factory=list)
+
+
+class SimPort:
+    """A node's transport on the simulated medium."""
+
+    def __init__(self, medium: SimMedium, node_id: int) -> None:
+        self._medium, self.node_id = medium, node_id
+
+    def send(self, data: bytes) -> None:
+        self._medium.transmit(self.node_id, bytes(data))
+
+    def now(self) -> float:
+        return self._medium.clock
+
+
+Listener = Callable[[bytes, float, bool], None]
+
+
+class SimMedium:
+    """The shared channel and the event loop that drives every node attached to it."""
+
+    def __init__(self, config: MediumConfig, rng: np.random.Generator, start: float = 0.0):
+        self.config, self.rng = config, rng
+        self.clock = start
+        self.stats = MediumStats()
+        self._nodes: dict[int, Node] = {}
+        self._dead: dict[int, float] = {}
+        self._listeners: list[Listener] = []
+        self._events: list[tuple[float, int, Callable[[], None]]] = []
+        self._order = itertools.count()
+        self._busy_until: dict[int, float] = {}
+        self._on_air: list[Transmission] = []
+        self._timers: dict[int, float | None] = {}
+        self._pending = 0
+
+    def attach(self, node: Node) -> None:
+        """Put `node` on the channel; it is woken by its own `wake_at`."""
+        self._nodes[node.node_id] = node
+        self._rearm(node.node_id)
+
+    def wake(self, node_id: int) -> None:
+        """Re-read `node_id`'s `wake_at` after it was driven from outside the loop."""
+        self._rearm(node_id)
+
+    def advance(self, seconds: float) -> None:
+        """Let `seconds` pass with nothing on air (a working season)."""
+        self.clock += seconds
+
+    def port(self, node_id: int) -> SimPort:
+        return SimPort(self, node_id)
+
+    def listen(self, listener: Listener) -> None:
+        """A passive receiver (the monitor) that hears every transmission, lossless:
+        listener(bytes, reception time, damaged by a collision)."""
+        self._listeners.append(listener)
+
+    def kill(self, node_id: int, at: float | None = None) -> None:
+        """Node `node_id` dies at time `at` (now by default): silent and deaf from then."""
+        self._dead[node_id] = self.clock if at is None else at
+
+    def alive(self, node_id: int, when: float | None = None) -> bool:
+        when = self.clock if when is None else when
+        return node_id not in self._dead or when < self._dead[node_id]
+
+    def schedule(self, when: float, action: Callable[[], None]) -> None:
+        heapq.heappush(self._events, (when, next(self._order), action))
+
+    def transmit(self, sender: int, data: bytes) -> None:
+        if not self.alive(sender):
+            return
+        start = max(self.clock, self._busy_until.get(sender, self.clock))
+        end = start + airtime(data, self.config.bit_rate, self.config.bits_per_byte)
+        self._busy_until[sender] = end
+        self._pending += 1
+        self.schedule(start, lambda: self._begin(Transmission(sender, data, start, end)))
+
+    def _begin(self, tx: Transmission) -> None:
+        if not self.alive(tx.sender):
+            self._pending -= 1
+            return
+        self._on_air = [other for other in self._on_air if other.end > tx.start]
+        for other in self._on_air:
+            other.collided = tx.collided = True
+        self._on_air.append(tx)
+        self.stats.sent += 1
+        self.stats.log.append(tx)
+        self.schedule(tx.end, lambda: self._end(tx))
+
+    def _end(self, tx: Transmission) -> None:
+        self._pending -= 1
+        if tx.collided:
+            self.stats.collided += 1
+        for listener in self._listeners:
+            listener(tx.data, tx.end, tx.collided)
+        for node_id in sorted(self._nodes):
+            if node_id == tx.sender or not self.alive(node_id, tx.end):
+                continue
+            if tx.collided:
+                self.stats.lost += 1
+                continue
+            self._receive(node_id, tx)
+
+    def _receive(self, node_id: int, tx: Transmission) -> None:
+        c = self.config
+        lost, damaged, twice = self.rng.random(3)
+        if lost < c.loss:
+            self.stats.lost += 1
+            return
+        data = tx.data
+        if damaged < c.corruption:
+            self.stats.damaged += 1
+            data = flip_bits(data, self.rng)
+        self._deliver(node_id, data)
+        if twice < c.duplication:
+            self.stats.duplicated += 1
+            self.schedule(self.clock + c.duplicate_delay, lambda: self._deliver(node_id, data))
+
+    def _deliver(self, node_id: int, data: bytes) -> None:
+        if self.alive(node_id):
+            self._nodes[node_id].on_frame(data, self.clock)
+            self._rearm(node_id)
+
+    def _rearm(self, node_id: int) -> None:
+        wake = self._nodes[node_id].wake_at
+        if wake is None or self._timers.get(node_id) == wake:
+            return
+        self._timers[node_id] = wake
+        self.schedule(max(wake, self.clock), lambda: self._fire(node_id, wake))
+
+    def _fire(self, node_id: int, wake: float) -> None:
+        if self._timers.get(node_id) != wake or not self.alive(node_id):
+            return
+        self._timers[node_id] = None
+        self._nodes[node_id].on_timer(self.clock)
+        self._rearm(node_id)
+
+    def run(self, until: Callable[[], bool], deadline: float) -> float:
+        """Process events until `until()` holds and nothing is left on air, or the clock
+        passes `deadline`."""
+        while self._events and (self._pending > 0 or not until()):
+            when, _, action = heapq.heappop(self._events)
+            if when > deadline:
+                heapq.heappush(self._events, (when, next(self._order), action))
+                break
+            self.clock = max(self.clock, when)
+            action()
+        return self.clock
+
+
+def flip_bits(data: bytes, rng: np.random.Generator) -> bytes:
+    """`data` with 1 to 3 distinct random bits flipped (a short noise burst)."""
+    bits = np.unpackbits(np.frombuffer(data, dtype=np.uint8))
+    where = rng.choice(len(bits), size=int(rng.integers(1, 4)), replace=False)
+    bits[where] ^= 1
+    return np.packbits(bits).tobytes()

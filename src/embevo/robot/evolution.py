@@ -1,0 +1,350 @@
+"""The evolutionary control of one robot: its share of the decentralised GA (section 2.3).
+
+A mating season, as this robot lives it:
+1. At the end of its working season the robot waits for STOP. Robot 1's timer sends it;
+   robot k's own timer sends it (k - 1) backup delays later if nothing was heard, so the
+   lowest live id takes over a dead robot 1's timer.
+2. Mating calls go out in id order. The robot expects caller j after hearing caller
+   j - 1 (or its own call), and gives up on j when the slot times out. It sends its own
+   call when its turn comes.
+3. When the last slot has passed it decides its role from the calls it heard, using the
+   population's selection strategy (`selection.plan_by_id`) with a generator every robot
+   derives alike from the shared seed and the generation. If it missed the call of a
+   robot it believes alive (one it heard from last season), it cannot know its partner
+   and keeps its chromosome (role "keep").
+4. It mates, mutates and reconfigures, then sends DONE in id order, the same way.
+5. The robot that sent STOP sends START; the others start anyway when START is late.
+Every wait has a deadline, so a season always ends. Damaged frames are dropped and
+counted; duplicates are dropped by (source, sequence number).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from enum import StrEnum
+
+import numpy as np
+
+from embevo.operators import crossover, mutate
+from embevo.radio.frames import (
+    NO_PARTNER,
+    OVERHEAD,
+    Body,
+    Done,
+    Frame,
+    FrameError,
+    MatingCall,
+    Start,
+    Stop,
+    airtime,
+    decode,
+    encode,
+)
+from embevo.radio.transport import Transport
+from embevo.seeding import generator
+from embevo.selection import Role, Strategy, plan_by_id
+
+
+class Phase(StrEnum):
+    WORKING = "working"
+    WAIT_STOP = "wait-stop"
+    CALLS = "calls"
+    DONES = "dones"
+    WAIT_START = "wait-start"
+
+
+@dataclass(frozen=True)
+class MatingRules:
+    """What every robot of a population agrees on before the experiment starts."""
+
+    robots: int
+    strategy: Strategy
+    mutation_rate: float
+    evolvable: np.ndarray
+    back_mutation: bool = False
+    shared_seed: int = 0
+    bit_rate: float = 1200.0
+    bits_per_byte: int = 10
+    turnaround: float = 0.02
+    margin: float = 0.1
+    backup_delay: float = 1.0
+
+    def _airtime(self, payload: int) -> float:
+        return airtime(OVERHEAD + payload, self.bit_rate, self.bits_per_byte)
+
+    @property
+    def call_timeout(self) -> float:
+        """How long a slot of the call round is waited for."""
+        chromosome = 2 + (len(self.evolvable) + 7) // 8
+        return self.turnaround + self._airtime(17 + chromosome) + self.margin
+
+    @property
+    def done_timeout(self) -> float:
+        return self.turnaround + self._airtime(6) + self.margin
+
+    @property
+    def start_timeout(self) -> float:
+        return self.turnaround + self._airtime(4) + self.margin
+
+    def longest_season(self) -> float:
+        """An upper bound on a mating season's length, every slot timing out."""
+        return (self.robots * self.backup_delay + (self.robots + 1) * self.call_timeout
+                + (self.robots + 1) * self.done_timeout + 2 * self.start_timeout)
+
+
+@dataclass
+class RadioCounters:
+    """Frames this robot dropped."""
+
+    damaged: int = 0
+    duplicates: int = 0
+
+
+@dataclass(frozen=True)
+class SeasonOutcome:
+    """What one robot did in one mating season, for the monitor and the tests."""
+
+    generation: int
+    fitness: int
+    score: float
+    role: str
+    partner: int | None
+    heard: tuple[int, ...]
+    missed: tuple[int, ...]
+    partner_chromosome: np.ndarray | None = field(default=None, compare=False)
+
+
+class EvolutionaryControl:
+    """One robot's mating-season state machine; see the module docstring."""
+
+    def __init__(self, robot_id: int, rules: MatingRules, chromosome: np.ndarray,
+                 transport: Transport, rng: np.random.Generator) -> None:
+        if not 1 <= robot_id <= rules.robots:
+            raise ValueError(f"robot id must be 1..{rules.robots}, got {robot_id}")
+        self.node_id = robot_id
+        self.rules, self.transport, self.rng = rules, transport, rng
+        self.chromosome = np.array(chromosome, dtype=np.uint8)
+        self.marked = np.zeros(len(chromosome), dtype=bool) if rules.back_mutation else None
+        self.history: list[int] = []
+        self.counters = RadioCounters()
+        self.phase = Phase.WORKING
+        self.generation = -1
+        self.known_alive = set(range(1, rules.robots + 1))
+        self.outcomes: list[SeasonOutcome] = []
+        self.fitness, self.score = 0, 0.0
+        self._new_season()
+        self._seq = 0
+
+    # -- the working season ends -----------------------------------------------------
+
+    def end_working_season(self, generation: int, fitness: int) -> None:
+        """The supervisor's score for this season; the robot now waits for STOP."""
+        now = self.transport.now()
+        self.generation = generation
+        self.fitness = int(fitness)
+        self.history.append(self.fitness)
+        self.score = self.rules.strategy.score(self.history)
+        self._new_season()
+        self.phase = Phase.WAIT_STOP
+        self._deadline = now + (self.node_id - 1) * self.rules.backup_delay
+
+    def _new_season(self) -> None:
+        self.keeper = False
+        self.calls: dict[int, MatingCall] = {}
+        self.heard_from: set[int] = set()
+        self.seen: set[tuple[int, int]] = set()
+        self.role: Role | None = None
+        self.partner_chromosome: np.ndarray | None = None
+        self.pointer = 0
+        self._send_at = self._deadline = None
+        self._outbox: Body | None = None
+
+    @property
+    def finished(self) -> bool:
+        return self.phase == Phase.WORKING
+
+    @property
+    def wake_at(self) -> float | None:
+        times = [t for t in (self._send_at, self._deadline) if t is not None]
+        return min(times) if times else None
+
+    # -- radio in --------------------------------------------------------------------
+
+    def on_frame(self, data: bytes, now: float) -> None:
+        try:
+            frame = decode(data)
+        except FrameError:
+            self.counters.damaged += 1
+            return
+        if (frame.source, frame.seq) in self.seen:
+            self.counters.duplicates += 1
+            return
+        if self.phase == Phase.WORKING:
+            return
+        self.seen.add((frame.source, frame.seq))
+        self.heard_from.add(frame.source)
+        body = frame.body
+        if getattr(body, "generation", None) != self.generation:
+            return
+        match body:
+            case Stop() if self.phase == Phase.WAIT_STOP:
+                self._begin_calls(now, first_heard=0)
+            case MatingCall() if self.phase in (Phase.WAIT_STOP, Phase.CALLS):
+                if body.robot != frame.source or len(body.chromosome) != len(self.chromosome):
+                    self.counters.damaged += 1
+                    return
+                self.calls[body.robot] = body
+                if self.phase == Phase.WAIT_STOP:
+                    self._begin_calls(now, first_heard=body.robot)
+                else:
+                    self._advance(now, heard=body.robot)
+            case Done():
+                if self.phase in (Phase.WAIT_STOP, Phase.CALLS):
+                    self._end_calls(now)
+                if self.phase == Phase.DONES:
+                    self._advance(now, heard=frame.source)
+            case Start():
+                if self.phase in (Phase.WAIT_STOP, Phase.CALLS):
+                    self._end_calls(now)
+                self._finish()
+
+    # -- time ------------------------------------------------------------------------
+
+    def on_timer(self, now: float) -> None:
+        if self._send_at is not None and now >= self._send_at:
+            self._send_at = None
+            self._transmit(now)
+            return
+        if self._deadline is None or now < self._deadline:
+            return
+        if self.phase == Phase.WAIT_STOP:
+            self.keeper = True
+            self._send(Stop(self.generation))
+            self._begin_calls(now, first_heard=0, after=self._airtime_of(Stop(self.generation)))
+        elif self.phase in (Phase.CALLS, Phase.DONES):
+            self._advance(now, heard=None)
+        elif self.phase == Phase.WAIT_START:
+            self._finish()
+
+    # -- the rounds ------------------------------------------------------------------
+
+    def _timeout(self) -> float:
+        return self.rules.call_timeout if self.phase == Phase.CALLS else self.rules.done_timeout
+
+    def _begin_calls(self, now: float, first_heard: int, after: float = 0.0) -> None:
+        self.phase = Phase.CALLS
+        self.pointer = 1
+        self._deadline = now + after + self.rules.call_timeout
+        if first_heard:
+            self._advance(now, heard=first_heard)
+        else:
+            self._my_turn(now + after)
+
+    def _advance(self, now: float, heard: int | None) -> None:
+        """Slot `pointer` was heard (or jumped past by hearing a later robot) or timed out."""
+        if heard is None:
+            self.pointer += 1
+        elif heard < self.pointer:
+            return
+        else:
+            self.pointer = heard + 1
+        self._deadline = now + self._timeout()
+        self._my_turn(now)
+
+    def _my_turn(self, now: float) -> None:
+        if self.pointer == self.node_id and self._outbox is None:
+            self._send_at = now + self.rules.turnaround
+            self._outbox = self._own_frame()
+            self._deadline = None
+        elif self.pointer > self.rules.robots:
+            if self.phase == Phase.CALLS:
+                self._end_calls(now)
+            else:
+                self._end_dones(now)
+
+    def _own_frame(self) -> Body:
+        if self.phase == Phase.CALLS:
+            return MatingCall(self.node_id, self.generation, self.fitness, self.score,
+                              self.chromosome)
+        role = self.role or Role("keep")
+        partner = NO_PARTNER if role.partner is None else role.partner
+        return Done(self.generation, role.kind, partner)
+
+    def _transmit(self, now: float) -> None:
+        body, self._outbox = self._outbox, None
+        if body is None:
+            return
+        self._send(body)
+        end = now + self._airtime_of(body)
+        if isinstance(body, Start):
+            self._finish()
+            return
+        self.pointer = self.node_id + 1
+        self._deadline = end + self._timeout()
+        self._my_turn(end)
+
+    def _end_calls(self, now: float) -> None:
+        self._outbox, self._send_at = None, None
+        self._decide()
+        self.phase = Phase.DONES
+        self.pointer = 1
+        self._deadline = now + self.rules.done_timeout
+        self._my_turn(now)
+
+    def _end_dones(self, now: float) -> None:
+        self.phase = Phase.WAIT_START
+        self._deadline = now + self.rules.start_timeout
+        if self.keeper:
+            self._outbox = Start(self.generation)
+            self._send_at = now + self.rules.turnaround
+
+    def _finish(self) -> None:
+        if self.role is None:
+            self._decide()
+        self.phase = Phase.WORKING
+        self._send_at = self._deadline = None
+        self._outbox = None
+        self.known_alive = self.heard_from | {self.node_id}
+
+    # -- selection and reproduction --------------------------------------------------
+
+    def _decide(self) -> None:
+        if self.role is not None:
+            return
+        missed = set(range(1, self.rules.robots + 1)) - set(self.calls) - {self.node_id}
+        if missed & self.known_alive:
+            self.role = Role("keep")
+        else:
+            ids = sorted({*self.calls, self.node_id})
+            fitness = [self.fitness if i == self.node_id else self.calls[i].fitness for i in ids]
+            scores = [self.score if i == self.node_id else self.calls[i].score for i in ids]
+            selection_rng = generator(self.rules.shared_seed, self.generation)
+            plan = plan_by_id(self.rules.strategy, ids, fitness, scores, selection_rng)
+            self.role = plan[self.node_id]
+            self._reproduce()
+        self.outcomes.append(SeasonOutcome(
+            self.generation, self.fitness, self.score, self.role.kind, self.role.partner,
+            tuple(sorted(self.calls)), tuple(sorted(missed)), self.partner_chromosome))
+
+    def _reproduce(self) -> None:
+        role, rules = self.role, self.rules
+        if role is None or role.kind == "survive" or role.partner is None:
+            return
+        partner = self.calls[role.partner].chromosome
+        self.partner_chromosome = partner
+        parent = crossover(partner, self.chromosome, rules.evolvable, self.rng) \
+            if role.kind == "mate" else partner
+        self.chromosome, marked = mutate(parent, rules.evolvable, rules.mutation_rate,
+                                         self.rng, self.marked)
+        if self.marked is not None:
+            self.marked = marked
+
+    # -- radio out -------------------------------------------------------------------
+
+    def _send(self, body: Body) -> None:
+        self._seq = (self._seq + 1) & 0xFFFF
+        self.transport.send(encode(Frame(self.node_id, self._seq, body)))
+
+    def _airtime_of(self, body: Body) -> float:
+        return airtime(len(encode(Frame(self.node_id, 0, body))), self.rules.bit_rate,
+                       self.rules.bits_per_byte)

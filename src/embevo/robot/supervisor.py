@@ -1,0 +1,27 @@
+"""The supervisor algorithm (section 2.4) of one robot: its fitness over a working season.
+
+The world's compiled loop applies the same accounting (`fitness.account_step`) to
+thousands of robots at once; this is the per-robot form an embedded controller runs.
+"""
+
+from __future__ import annotations
+
+from embevo.fitness import FITNESS, FitnessRules, account_step, new_state
+
+
+class Supervisor:
+    """Scores one robot, one control period at a time."""
+
+    def __init__(self, rules: FitnessRules, step_seconds: float) -> None:
+        self._params = rules.params(step_seconds)
+        self._state = new_state(1, self._params)
+
+    def new_season(self) -> None:
+        self._state = new_state(1, self._params)
+
+    def step(self, command: int, moving: bool, collided: bool) -> None:
+        account_step(self._params, self._state[0], command, moving, collided)
+
+    @property
+    def fitness(self) -> int:
+        return int(self._state[0, FITNESS])
