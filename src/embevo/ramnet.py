@@ -162,16 +162,21 @@ def train(
     spec: NetworkSpec,
     connectivity: np.ndarray,
     network_bits: np.ndarray,
-    code: int,
-    command: int,
+    codes: int | np.ndarray,
+    commands: int | np.ndarray,
 ) -> np.ndarray:
-    """RAM training: a copy of the network whose discriminator `command` learns `code`.
+    """RAM training: a copy of the network in which discriminator `commands[i]` has
+    learnt `codes[i]`, for every i (one code and command, or arrays of them).
 
-    The neurons of group `command` write 1 at the address `code` forms; the other groups
-    are left alone, as a RAM network is trained (Ludermir et al., 1999).
+    The neurons of the command's group write 1 at the addresses the code forms; the other
+    groups are left alone, as a RAM network is trained (Ludermir et al., 1999).
     """
+    codes = np.atleast_1d(np.asarray(codes, dtype=np.uint32))
+    commands = np.broadcast_to(np.asarray(commands, dtype=np.intp), codes.shape)
+    if commands.size and not 0 <= commands.min() <= commands.max() < spec.groups:
+        raise ValueError(f"commands must be 0..{spec.groups - 1}")
     bits = np.array(network_bits, dtype=np.uint8, copy=True)
-    addresses = neuron_addresses(connectivity, np.array([code]))[:, 0]
-    for j, address in enumerate(addresses):
-        bits[(command * spec.neurons + j) * spec.bits_per_neuron + address] = 1
+    addresses = neuron_addresses(connectivity, codes)
+    neurons = np.arange(spec.neurons)[:, None]
+    bits[(commands[None, :] * spec.neurons + neurons) * spec.bits_per_neuron + addresses] = 1
     return bits

@@ -110,6 +110,14 @@ class SimMedium:
         """Let `seconds` pass with nothing on air (a working season)."""
         self.clock += seconds
 
+    def settle(self) -> None:
+        """Drop what a finished season leaves behind: stale timers and the transmission
+        log (the monitor has heard it all). Leaves a medium that pickles."""
+        self._events.clear()
+        self._timers.clear()
+        self._on_air.clear()
+        self.stats.log.clear()
+
     def port(self, node_id: int) -> SimPort:
         return SimPort(self, node_id)
 

@@ -24,6 +24,9 @@ class NavigationControl:
         self._bits = np.array(network_bits, dtype=np.uint8)
         self._table = None
 
+    def __getstate__(self) -> dict:
+        return {**self.__dict__, "_table": None}
+
     def load_table(self, table: np.ndarray) -> None:
         self._table = np.asarray(table, dtype=np.uint8)
 

@@ -179,7 +179,7 @@ def build_arena(data: dict, source: str = "<memory>", robots: int = 6) -> Arena:
 
 def arena_files() -> dict[str, Path]:
     """The arena layouts shipped in `arenas/`, by name."""
-    return {path.stem: path for path in sorted(ARENA_DIR.glob("*.toml"))}
+    return {path.stem: path for path in sorted(ARENA_DIR.glob("*.toml"), key=lambda p: p.stem)}
 
 
 def load_arena(name_or_path: str | Path, robots: int = 6) -> Arena:

@@ -138,7 +138,8 @@ class BatchWorld:
         run_season(
             steps, self.pose, self.status, score, distance, self.clock, self.tables,
             self.code_mask, self.speeds(), self.seeds, self._params, self.body.radius,
-            self.body.wheel_base, self.step_seconds, self.sensors.angles, self.sensors.range,
+            self.body.wheel_base, self.step_seconds, self.sensors.angles, self.sensors.beam,
+            self.sensors.range,
             self.sensors.noise_sd, self.sensors.false_rate, self.arena.segments,
             self.arena.discs, g.seg_start, g.seg_ids, g.disc_start, g.disc_ids, g.cell, g.nx,
             g.ny, int(round(BACK_OFF_SECONDS / self.step_seconds)), *rec,
@@ -149,7 +150,7 @@ class BatchWorld:
         g = self._grid
         return sense_all(
             self.pose, self.code_mask, self.seeds, self.clock, self.body.radius,
-            self.sensors.angles, self.sensors.range, self.sensors.noise_sd,
+            self.sensors.angles, self.sensors.beam, self.sensors.range, self.sensors.noise_sd,
             self.sensors.false_rate, self.arena.segments, self.arena.discs, g.seg_start,
             g.seg_ids, g.disc_start, g.disc_ids, g.cell, g.nx, g.ny,
         )

@@ -29,7 +29,7 @@ FF, TRL, TLL = int(Command.FF), int(Command.TRL), int(Command.TLL)
 
 @numba.njit(cache=True)
 def _arena_season(b, steps, pose, status, score, distance, clock, tables, code_mask, speeds,
-                  seeds, params, radius, wheel_base, dt, angles, sensor_range, noise_sd,
+                  seeds, params, radius, wheel_base, dt, angles, beam, sensor_range, noise_sd,
                   false_rate, segments, discs, seg_start, seg_ids, disc_start, disc_ids,
                   cell, nx, ny, back_steps, rec_slot, rec_every, rec_pose, rec_command,
                   rec_code, rec_touch):
@@ -62,7 +62,7 @@ def _arena_season(b, steps, pose, status, score, distance, clock, tables, code_m
                 command[r] = st[HOLD_COMMAND]
                 st[HOLD_LEFT] -= 1
             else:
-                code = sensor_code(arena_pose, r, radius, angles, sensor_range, noise_sd,
+                code = sensor_code(arena_pose, r, radius, angles, beam, sensor_range, noise_sd,
                                    false_rate, segments, discs, seg_start, seg_ids, disc_start,
                                    disc_ids, cell, nx, ny, seeds[b], now) & code_mask[b, r]
                 st[CODE] = code
@@ -109,27 +109,27 @@ def _arena_season(b, steps, pose, status, score, distance, clock, tables, code_m
 
 @numba.njit(cache=True, parallel=True)
 def run_season(steps, pose, status, score, distance, clock, tables, code_mask, speeds, seeds,
-               params, radius, wheel_base, dt, angles, sensor_range, noise_sd, false_rate,
+               params, radius, wheel_base, dt, angles, beam, sensor_range, noise_sd, false_rate,
                segments, discs, seg_start, seg_ids, disc_start, disc_ids, cell, nx, ny,
                back_steps, rec_slot, rec_every, rec_pose, rec_command, rec_code, rec_touch):
     """Step every arena `steps` control periods, arenas in parallel; state in place."""
     for b in numba.prange(pose.shape[0]):
         _arena_season(b, steps, pose, status, score, distance, clock, tables, code_mask,
-                      speeds, seeds, params, radius, wheel_base, dt, angles, sensor_range,
+                      speeds, seeds, params, radius, wheel_base, dt, angles, beam, sensor_range,
                       noise_sd, false_rate, segments, discs, seg_start, seg_ids, disc_start,
                       disc_ids, cell, nx, ny, back_steps, rec_slot, rec_every, rec_pose,
                       rec_command, rec_code, rec_touch)
 
 
 @numba.njit(cache=True)
-def sense_all(pose, code_mask, seeds, clock, radius, angles, sensor_range, noise_sd,
+def sense_all(pose, code_mask, seeds, clock, radius, angles, beam, sensor_range, noise_sd,
               false_rate, segments, discs, seg_start, seg_ids, disc_start, disc_ids,
               cell, nx, ny):
     """The code every robot's sensor module reads now, shape (arena, robot)."""
     codes = np.zeros(code_mask.shape, dtype=np.int64)
     for b in range(pose.shape[0]):
         for r in range(pose.shape[1]):
-            codes[b, r] = sensor_code(pose[b], r, radius, angles, sensor_range, noise_sd,
+            codes[b, r] = sensor_code(pose[b], r, radius, angles, beam, sensor_range, noise_sd,
                                       false_rate, segments, discs, seg_start, seg_ids,
                                       disc_start, disc_ids, cell, nx, ny, seeds[b],
                                       clock[b]) & code_mask[b, r]

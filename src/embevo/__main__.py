@@ -1,0 +1,5 @@
+"""`python -m embevo` is the `embevo` command."""
+
+from embevo.cli import main
+
+main()

@@ -1,0 +1,65 @@
+import pytest
+from typer.testing import CliRunner
+
+from embevo.cli import app
+from embevo.experiment.config import preset_files
+
+COMMANDS = ["run", "resume", "plot", "animate", "report", "experiments", "version"]
+
+
+@pytest.mark.parametrize("command", COMMANDS)
+def test_every_command_has_help(command):
+    result = CliRunner().invoke(app, [command, "--help"])
+    assert result.exit_code == 0 and "Usage" in result.output
+
+
+def test_experiments_lists_every_preset_one_line_each():
+    result = CliRunner().invoke(app, ["experiments"])
+    lines = result.output.strip().splitlines()
+    assert [line.split()[0] for line in lines] == list(preset_files())
+
+
+@pytest.fixture(scope="module")
+def finished_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("run") / "exp1"
+    result = CliRunner().invoke(app, ["run", "exp1", "--generations", "4", "--replicates", "2",
+                                      "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    return out
+
+
+def test_run_writes_records_and_figures(finished_run):
+    for name in ("records.sqlite", "figures/fitness-robots.png", "figures/fitness-robots.svg",
+                 "figures/fitness-average-best.png", "figures/fitness-average-best.svg"):
+        assert (finished_run / name).stat().st_size > 0
+
+
+def test_plot_and_animate(finished_run):
+    assert CliRunner().invoke(app, ["plot", str(finished_run)]).exit_code == 0
+    result = CliRunner().invoke(app, ["animate", str(finished_run), "--generation", "2",
+                                      "--speed", "20"])
+    assert result.exit_code == 0
+    gif = finished_run / "figures" / "season-r0-g2.gif"
+    assert gif.read_bytes()[:6] == b"GIF89a"
+    bad = CliRunner().invoke(app, ["animate", str(finished_run), "--generation", "9"])
+    assert bad.exit_code == 2 and "1..4" in bad.output
+    unrecorded = CliRunner().invoke(app, ["animate", str(finished_run), "--generation", "2",
+                                          "--replicate", "1"])
+    assert unrecorded.exit_code == 2 and "no trajectory" in unrecorded.output
+
+
+def test_report_gives_the_statistics(finished_run):
+    result = CliRunner().invoke(app, ["report", str(finished_run), "--markdown"])
+    assert result.exit_code == 0
+    header, _, row = result.output.strip().splitlines()
+    assert "avg@30" in header and "best drops>100" in header
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    assert cells[:3] == ["exp1", "2", "4"]
+    assert cells[3] == "-"  # fewer than 30 generations
+
+
+def test_commands_on_a_folder_without_a_run_exit_2(tmp_path):
+    for args in (["plot", str(tmp_path)], ["report", str(tmp_path)],
+                 ["resume", str(tmp_path)], ["animate", str(tmp_path), "--generation", "1"]):
+        result = CliRunner().invoke(app, args)
+        assert result.exit_code == 2 and "holds no run" in result.output

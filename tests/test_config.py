@@ -1,0 +1,97 @@
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from embevo.cli import app
+from embevo.experiment.config import ConfigError, load_config, parse_config, preset_files
+
+CHAPTER_PRESETS = {"exp1", "exp1-hand", "exp2-hand", "exp2", "exp3", "morphology", "faults"}
+
+
+def test_the_presets_are_the_chapters_experiments():
+    assert set(preset_files()) == CHAPTER_PRESETS
+
+
+@pytest.mark.parametrize("name", sorted(CHAPTER_PRESETS))
+def test_every_preset_loads_and_every_line_is_commented(name):
+    config = load_config(name)
+    assert config.experiment.name == name
+    text = preset_files()[name].read_text()
+    for line in text.splitlines():
+        if "=" in line and not line.lstrip().startswith("#"):
+            assert "#" in line, f"{name}: uncommented field: {line}"
+
+
+def test_the_presets_follow_the_chapter():
+    exp1, exp2, exp3 = load_config("exp1"), load_config("exp2"), load_config("exp3")
+    assert (exp1.evolution.selection, exp1.evolution.mutation_rate) == ("elitist", 0.03)
+    assert exp1.season.seconds == 60 and exp1.population.init == "random"
+    assert load_config("exp1-hand").population.init == "hand-designed"
+    assert (exp2.evolution.selection, exp2.evolution.window) == ("inheritance", 3)
+    assert exp3.evolution.back_mutation and not exp2.evolution.back_mutation
+    assert set(load_config("morphology").evolution.regions) == {"sensors", "speeds", "network"}
+
+
+def run_cli(*args):
+    result = CliRunner().invoke(app, list(args))
+    return result.exit_code, result.output
+
+
+def write(tmp_path, text, name="bad.toml"):
+    path = tmp_path / name
+    path.write_text(text)
+    return str(path)
+
+
+@pytest.mark.parametrize("text,field", [
+    ("[evolution]\nmutaton_rate = 0.1\n", "unknown key 'evolution.mutaton_rate'"),
+    ("[season]\nseconds = 'long'\n", "season.seconds"),
+    ("[evolution]\nmutation_rate = 1.5\n", "evolution.mutation_rate"),
+    ("[evolution]\nmutation_rate = -0.1\n", "evolution.mutation_rate"),
+    ("[world]\narena = '/no/such/arena.toml'\n", "does not exist"),
+    ("[evolution]\nselection = 'lottery'\n", "allowed: elitist, inheritance"),
+    ("[world\n", "not valid TOML"),
+])
+def test_bad_config_exits_2_with_one_line_naming_the_field(tmp_path, text, field):
+    code, output = run_cli("run", write(tmp_path, text), "--out", str(tmp_path / "out"))
+    assert code == 2
+    assert field in output
+    assert len(output.strip().splitlines()) == 1
+    assert "Traceback" not in output
+
+
+def test_an_obstacle_outside_the_arena_is_named(tmp_path):
+    arena = write(tmp_path, 'name = "x"\n[[cylinders]]\ncentre = [2.6, 1.0]\nradius = 0.1\n',
+                  "arena.toml")
+    config = write(tmp_path, f"[world]\narena = '{arena}'\n")
+    code, output = run_cli("run", config, "--out", str(tmp_path / "out"))
+    assert code == 2 and "cylinders[0]" in output and "outside" in output
+
+
+def test_an_existing_output_folder_is_never_overwritten_without_force(tmp_path):
+    config = write(tmp_path, "[experiment]\ngenerations = 1\n[season]\nseconds = 1.0\n",
+                   "tiny.toml")
+    out = tmp_path / "out"
+    assert run_cli("run", config, "--out", str(out))[0] == 0
+    before = (out / "records.sqlite").stat().st_mtime_ns
+    code, output = run_cli("run", config, "--out", str(out))
+    assert code == 2 and "--force" in output
+    assert (out / "records.sqlite").stat().st_mtime_ns == before
+    assert run_cli("run", config, "--out", str(out), "--force")[0] == 0
+
+
+def test_command_line_overrides_are_validated(tmp_path):
+    code, output = run_cli("run", "exp1", "--generations", "0", "--out", str(tmp_path))
+    assert code == 2 and "experiment.generations" in output
+
+
+def test_unknown_preset_lists_the_presets():
+    with pytest.raises(ConfigError, match="presets: exp1, exp1-hand"):
+        load_config("exp9")
+
+
+def test_defaults_are_the_chapters_setting():
+    config = parse_config({})
+    assert config.population.robots == 6 and config.world.range == "medium"
+    assert Path(preset_files()["exp3"]).exists()

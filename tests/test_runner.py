@@ -1,0 +1,108 @@
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from embevo.experiment.config import load_config, parse_config
+from embevo.experiment.runner import Run, RunError
+from embevo.monitor.store import STORE_NAME, Store
+
+
+def small(name="exp3", **experiment):
+    data = load_config(name).model_dump(mode="json")
+    data["experiment"].update({"generations": 6, **experiment})
+    data["season"]["seconds"] = 20.0
+    return parse_config(data)
+
+
+def records(out):
+    store = Store(Path(out) / STORE_NAME)
+    rows = (store.robot_rows(), store.frame_rows(),
+            store._db.execute("SELECT * FROM seasons ORDER BY 1, 2").fetchall(),
+            store._db.execute("SELECT * FROM trajectories ORDER BY 1, 2").fetchall())
+    store.close()
+    return rows
+
+
+def run_to_end(config, out):
+    run = Run.start(config, out)
+    run.run()
+    run.close()
+
+
+def test_same_seed_same_records(tmp_path):
+    config = small(replicates=2)
+    run_to_end(config, tmp_path / "a")
+    run_to_end(config, tmp_path / "b")
+    a, b = records(tmp_path / "a"), records(tmp_path / "b")
+    assert len(a[0]) == 6 * 6 * 2 and len(a[1]) > 6 * 14
+    assert a == b
+    run_to_end(small(replicates=2, seed=2), tmp_path / "c")
+    assert records(tmp_path / "c")[0] != a[0]
+
+
+def test_replicate_b_does_not_depend_on_how_many_run(tmp_path):
+    one = Run.start(small(replicates=1), tmp_path / "one")
+    three = Run.start(small(replicates=3), tmp_path / "three")
+    for run in (one, three):
+        run.run()
+    assert one.store.robot_rows(0) == three.store.robot_rows(0)
+    for run in (one, three):
+        run.close()
+
+
+def test_resume_in_process_after_any_generation_matches(tmp_path):
+    config = small()
+    run_to_end(config, tmp_path / "whole")
+    run = Run.start(config, tmp_path / "split")
+    for _ in range(3):
+        run.step()
+    run.close()
+    resumed = Run.resume(tmp_path / "split")
+    assert resumed.generation == 3
+    resumed.run()
+    resumed.close()
+    assert records(tmp_path / "split") == records(tmp_path / "whole")
+
+
+def test_resuming_a_finished_or_missing_run(tmp_path):
+    with pytest.raises(RunError, match="holds no run"):
+        Run.resume(tmp_path)
+    config = small(generations=1)
+    run_to_end(config, tmp_path / "done")
+    assert Run.resume(tmp_path / "done").finished
+
+
+def test_sigkill_at_a_random_generation_then_resume_gives_the_same_records(tmp_path):
+    config_file = tmp_path / "exp.toml"
+    config_file.write_text(
+        '[experiment]\nname = "killed"\nseed = 4\ngenerations = 40\n'
+        '[evolution]\nselection = "inheritance"\nback_mutation = true\n')
+    whole = tmp_path / "whole"
+    run_to_end(load_config(config_file), whole)
+    kill_after = int(np.random.default_rng(12).integers(3, 30))
+    out = tmp_path / "killed"
+    embevo = [sys.executable, "-m", "embevo"]
+    process = subprocess.Popen([*embevo, "run", str(config_file), "--out", str(out)],
+                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and process.poll() is None:
+        if (out / STORE_NAME).exists():
+            store = Store(out / STORE_NAME)
+            done = store.generations_done()
+            store.close()
+            if done >= kill_after:
+                break
+        time.sleep(0.02)
+    process.send_signal(signal.SIGKILL)
+    process.wait()
+    store = Store(out / STORE_NAME)
+    killed_at = store.generations_done()
+    store.close()
+    assert kill_after <= killed_at < 40, "the run finished before it could be killed"
+    subprocess.run([*embevo, "resume", str(out)], check=True, capture_output=True)
+    assert records(out) == records(whole)
