@@ -26,6 +26,7 @@ test: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python benchmarks/core.py
 	$(BIN)/python benchmarks/sim_throughput.py
+	$(BIN)/python benchmarks/experiment.py
 
 clean:
 	rm -rf $(VENV) results .pytest_cache

@@ -7,13 +7,19 @@ from embevo.cli import app
 from embevo.experiment.config import ConfigError, load_config, parse_config, preset_files
 
 CHAPTER_PRESETS = {"exp1", "exp1-hand", "exp2-hand", "exp2", "exp3", "morphology", "faults"}
+MOVING_VARIANTS = {"exp1-moving", "exp2-moving", "exp3-moving"}
+PRESETS = CHAPTER_PRESETS | MOVING_VARIANTS
 
 
-def test_the_presets_are_the_chapters_experiments():
-    assert set(preset_files()) == CHAPTER_PRESETS
+def test_the_presets_are_the_chapters_experiments_and_named_variants():
+    assert set(preset_files()) == PRESETS
+    for name in MOVING_VARIANTS:
+        variant, original = load_config(name), load_config(name.removesuffix("-moving"))
+        assert variant.fitness.rules == "chapter-exp1-moving"
+        assert variant.evolution == original.evolution
 
 
-@pytest.mark.parametrize("name", sorted(CHAPTER_PRESETS))
+@pytest.mark.parametrize("name", sorted(PRESETS))
 def test_every_preset_loads_and_every_line_is_commented(name):
     config = load_config(name)
     assert config.experiment.name == name

@@ -5,6 +5,7 @@ from embevo.commands import Command
 from embevo.fitness import (
     FITNESS,
     FITNESS_PRESETS,
+    P_STEPS_PER_SECOND,
     RESCUE,
     new_state,
     rules_named,
@@ -68,10 +69,19 @@ def test_figure6_rewards_moving_seconds_and_punishes_long_turns():
 @pytest.mark.parametrize("name", sorted(FITNESS_PRESETS))
 def test_every_preset_is_well_formed(name):
     rules = rules_named(name)
-    assert rules.params(0.01)[-1] == STEPS_PER_SECOND
+    assert rules.params(0.01)[P_STEPS_PER_SECOND] == STEPS_PER_SECOND
     assert rules.maximum(60) >= rules.initial
 
 
 def test_unknown_rules_are_rejected_with_the_allowed_names():
     with pytest.raises(ValueError, match="chapter-exp1"):
         rules_named("exp9")
+
+
+def test_exp1_moving_variant_pays_only_for_moving_clear_seconds():
+    moving = np.ones(6000, bool)
+    assert run("chapter-exp1-moving", [Command.FF] * 6000, moving) == 4696
+    assert run("chapter-exp1-moving", [Command.TLS1] * 6000) == 4096 - 4 * 30
+    half = np.array([True, False] * 3000)
+    # 3000 moving steps: 30 moving seconds; a still step neither counts nor restarts
+    assert run("chapter-exp1-moving", [Command.FF] * 6000, half) == 4096 + 300

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from embevo.experiment.config import load_config, parse_config
+from embevo.experiment.config import load_config, parse_config, preset_files
 from embevo.experiment.runner import Run, RunError
 from embevo.monitor.store import STORE_NAME, Store
 
@@ -17,6 +17,36 @@ def small(name="exp3", **experiment):
     data["experiment"].update({"generations": 6, **experiment})
     data["season"]["seconds"] = 20.0
     return parse_config(data)
+
+
+@pytest.mark.parametrize("name", sorted(preset_files()))
+def test_every_preset_runs(tmp_path, name):
+    data = load_config(name).model_dump(mode="json")
+    data["experiment"]["generations"] = 2
+    data["season"]["seconds"] = 5.0
+    run = Run.start(parse_config(data), tmp_path)
+    run.run()
+    rows = run.store.robot_rows()
+    run.close()
+    assert len(rows) == 2 * data["population"]["robots"]
+    assert {row[5] for row in rows} <= {"survive", "mate", "copy", "keep", "dead"}
+
+
+def test_a_dead_robot_is_survived(tmp_path):
+    data = load_config("faults").model_dump(mode="json")
+    data["experiment"]["generations"] = 6
+    data["faults"]["dead"] = [{"robot": 1, "generation": 2}]
+    data["radio"].update(loss=0.0, corruption=0.0, duplication=0.0)
+    run = Run.start(parse_config(data), tmp_path)
+    run.run()
+    roles = {(g, robot): role for _, g, robot, _, _, role, *_ in run.store.robot_rows()}
+    stops = [row for row in run.store.frame_rows() if row[5] == "STOP"]
+    run.close()
+    assert all(roles[(g, 1)] == "dead" for g in range(2, 6))
+    assert roles[(1, 1)] != "dead"
+    assert all(roles[(2, r)] == "keep" for r in range(2, 7))      # robot 1 was expected
+    assert any(roles[(g, r)] == "mate" for g in (3, 4, 5) for r in range(2, 7))
+    assert {row[4] for row in stops if row[1] >= 2} == {2}          # robot 2 keeps the time
 
 
 def records(out):

@@ -7,7 +7,8 @@ its stepping loop. The accounting state of each robot is one row of `STATE_FIELD
 Rules, read literally:
 - every working season starts at `initial`;
 - `clear_second_reward` for each whole second without a collision (a collision restarts
-  the count);
+  the count); with `clear_needs_moving`, only seconds in which the robot's centre moved
+  count (the chapter's gloss of rule 2: "every second it is moving without colliding");
 - `moving_second_reward` for each whole second, counted over the season, in which the
   robot's centre moved under the network's control;
 - `streak_penalty` each time the command has been one of `streak_commands` for
@@ -33,7 +34,8 @@ STATE_FIELDS = ("fitness", "clear_steps", "moving_steps", "streak_steps")
 FITNESS, CLEAR_STEPS, MOVING_STEPS, STREAK_STEPS = range(len(STATE_FIELDS))
 
 (P_INITIAL, P_CLEAR_REWARD, P_MOVING_REWARD, P_COLLISION_PENALTY, P_PUNISHED,
- P_STREAK_COMMANDS, P_STREAK_STEPS, P_STREAK_PENALTY, P_STEPS_PER_SECOND) = range(9)
+ P_STREAK_COMMANDS, P_STREAK_STEPS, P_STREAK_PENALTY, P_STEPS_PER_SECOND,
+ P_CLEAR_NEEDS_MOVING) = range(10)
 
 
 def _bitmask(commands: frozenset[int]) -> int:
@@ -52,6 +54,7 @@ class FitnessRules:
     streak_commands: frozenset[int] = frozenset()
     streak_seconds: float = 0.0
     streak_penalty: int = 0
+    clear_needs_moving: bool = False
 
     def params(self, step_seconds: float) -> np.ndarray:
         """The rule set as the compiled accounting reads it, for a control period in s."""
@@ -60,7 +63,7 @@ class FitnessRules:
             [self.initial, self.clear_second_reward, self.moving_second_reward,
              self.collision_penalty, _bitmask(self.punished_commands),
              _bitmask(self.streak_commands), int(round(self.streak_seconds * steps_per_second)),
-             self.streak_penalty, steps_per_second],
+             self.streak_penalty, steps_per_second, int(self.clear_needs_moving)],
             dtype=np.int64,
         )
 
@@ -78,6 +81,12 @@ FITNESS_PRESETS: dict[str, FitnessRules] = {
         punished_commands=frozenset(int(c) for c in TRAVEL_COMMANDS),
         streak_commands=NON_FF, streak_seconds=15.0, streak_penalty=30,
     ),
+    "chapter-exp1-moving": FitnessRules(
+        initial=4096, clear_second_reward=10, collision_penalty=10,
+        punished_commands=frozenset(int(c) for c in TRAVEL_COMMANDS),
+        streak_commands=NON_FF, streak_seconds=15.0, streak_penalty=30,
+        clear_needs_moving=True,
+    ),
     "chapter-figure6": FitnessRules(
         initial=0, moving_second_reward=1, collision_penalty=10,
         punished_commands=ALL_COMMANDS,
@@ -85,7 +94,10 @@ FITNESS_PRESETS: dict[str, FitnessRules] = {
         streak_seconds=5.0, streak_penalty=100,
     ),
 }
-"""Every named rule set, by the name a config gives it."""
+"""Every named rule set, by the name a config gives it. `chapter-exp1-moving` is the
+named variant of `chapter-exp1` that closes the spinning loophole (a robot that turns on
+the spot and never collides scores 4576 under the literal rules, above the 4500 that
+the chapter calls near-maximum): only seconds of movement without collision earn."""
 
 
 def new_state(robots: int, params: np.ndarray) -> np.ndarray:
@@ -105,7 +117,7 @@ def account_step(
         row[CLEAR_STEPS] = 0
         if (params[P_PUNISHED] >> command) & 1:
             row[FITNESS] -= params[P_COLLISION_PENALTY]
-    else:
+    elif moving or not params[P_CLEAR_NEEDS_MOVING]:
         row[CLEAR_STEPS] += 1
         if row[CLEAR_STEPS] >= per_second:
             row[CLEAR_STEPS] = 0

@@ -7,10 +7,18 @@ is a `ConfigError` whose message names the field's path and what is allowed.
 from __future__ import annotations
 
 import tomllib
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import (
+    AfterValidator,
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    field_validator,
+)
 
 from embevo.fitness import FITNESS_PRESETS
 from embevo.genome import REGIONS
@@ -22,6 +30,18 @@ PRESET_DIR = Path(__file__).resolve().parents[3] / "experiments"
 
 class ConfigError(ValueError):
     """A config that cannot be used; the message is one line naming the field."""
+
+
+def one_of(names: Iterable[str], what: str) -> AfterValidator:
+    """A validator admitting only the names of a registry."""
+    allowed = tuple(names)
+
+    def check(value: str) -> str:
+        if value not in allowed:
+            raise ValueError(f"unknown {what} {value!r}; allowed: {', '.join(allowed)}")
+        return value
+
+    return AfterValidator(check)
 
 
 class _Section(BaseModel):
@@ -49,18 +69,11 @@ class NetworkSection(_Section):
 
 class EvolutionSection(_Section):
     regions: list[Literal["sensors", "speeds", "network"]] = ["network"]
-    selection: str = "elitist"
+    selection: Annotated[str, one_of(STRATEGIES, "selection")] = "elitist"
     window: Annotated[int, Field(ge=1)] = 3
     tournament_size: Annotated[int, Field(ge=1)] = 2
     mutation_rate: Annotated[float, Field(ge=0.0, le=1.0)] = 0.03
     back_mutation: bool = False
-
-    @field_validator("selection")
-    @classmethod
-    def _known_selection(cls, value: str) -> str:
-        if value not in STRATEGIES:
-            raise ValueError(f"unknown selection {value!r}; allowed: {', '.join(STRATEGIES)}")
-        return value
 
     @field_validator("regions")
     @classmethod
@@ -76,28 +89,14 @@ class SeasonSection(_Section):
 
 
 class FitnessSection(_Section):
-    rules: str = "chapter-exp1"
-
-    @field_validator("rules")
-    @classmethod
-    def _known_rules(cls, value: str) -> str:
-        if value not in FITNESS_PRESETS:
-            raise ValueError(f"unknown rules {value!r}; allowed: {', '.join(FITNESS_PRESETS)}")
-        return value
+    rules: Annotated[str, one_of(FITNESS_PRESETS, "rules")] = "chapter-exp1"
 
 
 class WorldSection(_Section):
     arena: str = "complex"
-    range: str = "medium"
+    range: Annotated[str, one_of(RANGE_SETTINGS, "range")] = "medium"
     noise_sd: Annotated[float, Field(ge=0.0, le=0.1)] = 0.005
     false_rate: Annotated[float, Field(ge=0.0, le=1.0)] = 0.001
-
-    @field_validator("range")
-    @classmethod
-    def _known_range(cls, value: str) -> str:
-        if value not in RANGE_SETTINGS:
-            raise ValueError(f"unknown range {value!r}; allowed: {', '.join(RANGE_SETTINGS)}")
-        return value
 
 
 class RadioSection(_Section):

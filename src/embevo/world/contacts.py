@@ -26,6 +26,22 @@ def cell_of(x: float, y: float, cell: float, nx: int, ny: int) -> int:
     return ix * ny + iy
 
 
+@numba.njit(cache=True, inline="always")
+def _push_out(pose, r, px, py, reach, tolerance, touching, depth, contact_angle) -> None:
+    """Keep robot r's centre at least `reach` from point p, noting the contact."""
+    dx, dy = pose[r, 0] - px, pose[r, 1] - py
+    dist = math.hypot(dx, dy)
+    overlap = reach - dist
+    if overlap > -tolerance:
+        if dist > 0:
+            pose[r, 0] += dx / dist * max(overlap, 0.0)
+            pose[r, 1] += dy / dist * max(overlap, 0.0)
+        touching[r] = True
+        if overlap >= depth[r]:
+            depth[r] = overlap
+            contact_angle[r] = math.atan2(-dy, -dx)
+
+
 @numba.njit(cache=True)
 def resolve_contacts(pose: np.ndarray, radius: float, segments: np.ndarray, discs: np.ndarray,
                      seg_start: np.ndarray, seg_ids: np.ndarray, disc_start: np.ndarray,
@@ -68,27 +84,8 @@ def resolve_contacts(pose: np.ndarray, radius: float, segments: np.ndarray, disc
                 s = seg_ids[n]
                 px, py = closest_on_segment(pose[r, 0], pose[r, 1], segments[s, 0],
                                             segments[s, 1], segments[s, 2], segments[s, 3])
-                dx, dy = pose[r, 0] - px, pose[r, 1] - py
-                dist = math.hypot(dx, dy)
-                overlap = radius - dist
-                if overlap > -tolerance:
-                    if dist > 0:
-                        pose[r, 0] += dx / dist * max(overlap, 0.0)
-                        pose[r, 1] += dy / dist * max(overlap, 0.0)
-                    touching[r] = True
-                    if overlap >= depth[r]:
-                        depth[r] = overlap
-                        contact_angle[r] = math.atan2(-dy, -dx)
+                _push_out(pose, r, px, py, radius, tolerance, touching, depth, contact_angle)
             for n in range(disc_start[c], disc_start[c + 1]):
                 d = disc_ids[n]
-                dx, dy = pose[r, 0] - discs[d, 0], pose[r, 1] - discs[d, 1]
-                dist = math.hypot(dx, dy)
-                overlap = radius + discs[d, 2] - dist
-                if overlap > -tolerance:
-                    if dist > 0:
-                        pose[r, 0] += dx / dist * max(overlap, 0.0)
-                        pose[r, 1] += dy / dist * max(overlap, 0.0)
-                    touching[r] = True
-                    if overlap >= depth[r]:
-                        depth[r] = overlap
-                        contact_angle[r] = math.atan2(-dy, -dx)
+                _push_out(pose, r, discs[d, 0], discs[d, 1], radius + discs[d, 2], tolerance,
+                          touching, depth, contact_angle)
