@@ -85,3 +85,10 @@ def test_exp1_moving_variant_pays_only_for_moving_clear_seconds():
     half = np.array([True, False] * 3000)
     # 3000 moving steps: 30 moving seconds; a still step neither counts nor restarts
     assert run("chapter-exp1-moving", [Command.FF] * 6000, half) == 4096 + 300
+
+
+def test_exp1_strict_variant_punishes_every_collision():
+    collided = np.zeros(100, bool)
+    collided[50] = True
+    for command in (Command.FF, Command.TLS1, RESCUE):
+        assert run("chapter-exp1-strict", [command] * 100, np.ones(100, bool), collided) == 4086

@@ -4,4 +4,8 @@ A rebuild of the system of do Valle Simoes, "An Embedded Evolutionary Controller
 Navigate a Population of Autonomous Robots" (Frontiers in Evolutionary Robotics, 2008).
 """
 
+from embevo._numba_cache import use_source_keyed_cache
+
 __version__ = "0.1.0"
+
+use_source_keyed_cache()

@@ -87,6 +87,12 @@ FITNESS_PRESETS: dict[str, FitnessRules] = {
         streak_commands=NON_FF, streak_seconds=15.0, streak_penalty=30,
         clear_needs_moving=True,
     ),
+    "chapter-exp1-strict": FitnessRules(
+        initial=4096, clear_second_reward=10, collision_penalty=10,
+        punished_commands=ALL_COMMANDS,
+        streak_commands=NON_FF, streak_seconds=15.0, streak_penalty=30,
+        clear_needs_moving=True,
+    ),
     "chapter-figure6": FitnessRules(
         initial=0, moving_second_reward=1, collision_penalty=10,
         punished_commands=ALL_COMMANDS,
@@ -97,7 +103,10 @@ FITNESS_PRESETS: dict[str, FitnessRules] = {
 """Every named rule set, by the name a config gives it. `chapter-exp1-moving` is the
 named variant of `chapter-exp1` that closes the spinning loophole (a robot that turns on
 the spot and never collides scores 4576 under the literal rules, above the 4500 that
-the chapter calls near-maximum): only seconds of movement without collision earn."""
+the chapter calls near-maximum): only seconds of movement without collision earn.
+`chapter-exp1-strict` also closes the rule-4 loophole that the moving variant opens
+(collisions under spins and during the rescue are free, so the rescue routine becomes a
+bump-and-turn navigator): every collision costs 10."""
 
 
 def new_state(robots: int, params: np.ndarray) -> np.ndarray:
