@@ -3,6 +3,7 @@ import pytest
 
 from embevo.ramnet import (
     ALL_CODES,
+    PARALLEL_STACK,
     NetworkSpec,
     compile_tables,
     connectivity_matrix,
@@ -33,13 +34,14 @@ def test_compiled_table_equals_reference_on_every_input(spec, seed):
     np.testing.assert_array_equal(table, reference_table(spec, connectivity, bits))
 
 
-def test_compiling_a_stack_equals_compiling_each():
+@pytest.mark.parametrize("count", [5, PARALLEL_STACK + 4])  # one thread, then every core
+def test_compiling_a_stack_equals_compiling_each(count):
     spec = SPECS[1]
     rng = np.random.default_rng(5)
     connectivity = connectivity_matrix(spec, rng)
-    stack = rng.integers(0, 2, size=(5, spec.total_bits), dtype=np.uint8)
+    stack = rng.integers(0, 2, size=(count, spec.total_bits), dtype=np.uint8)
     tables = compile_tables(spec, connectivity, stack)
-    for p in range(5):
+    for p in range(count):
         np.testing.assert_array_equal(tables[p], compile_tables(spec, connectivity, stack[p]))
 
 

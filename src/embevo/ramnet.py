@@ -25,6 +25,8 @@ from embevo.genome import SENSOR_COUNT
 LINE_COUNT = 2 * SENSOR_COUNT
 CODE_COUNT = 1 << LINE_COUNT
 ALL_CODES = np.arange(CODE_COUNT, dtype=np.uint32)
+PARALLEL_STACK = 16
+"""Stacks of at least this many networks compile to tables on every core."""
 
 
 @dataclass(frozen=True)
@@ -115,7 +117,8 @@ def compile_tables(
     bits = np.ascontiguousarray(
         bits.reshape(-1, spec.groups, spec.neurons, spec.bits_per_neuron)
     )
-    tables = _winners(bits, _all_addresses(connectivity))
+    winners = _winners if bits.shape[0] >= PARALLEL_STACK else _winners_serial
+    tables = winners(bits, _all_addresses(connectivity))
     return tables[0] if single else tables
 
 
@@ -130,31 +133,46 @@ def _all_addresses(connectivity: np.ndarray) -> np.ndarray:
 _ADDRESS_CACHE: dict[bytes, np.ndarray] = {}
 
 
-@numba.njit(cache=True, parallel=True)
-def _winners(bits: np.ndarray, addresses: np.ndarray) -> np.ndarray:
-    """Adders and winner-takes-all for every code of every network in the stack.
+@numba.njit(cache=True, inline="always")
+def _network_winners(bits: np.ndarray, addresses: np.ndarray, table: np.ndarray) -> None:
+    """Adders and winner-takes-all for every code of one network (groups, neurons, 2^N).
 
     The groups' adders run side by side in one 64-bit word, eight bits a group: the
     word for neuron position j and address a holds bit (g, j, a) at bit 8 g.
     """
-    networks, groups, neurons, width = bits.shape
-    tables = np.zeros((networks, addresses.shape[1]), dtype=np.uint8)
-    for p in numba.prange(networks):
-        words = np.zeros((neurons, width), dtype=np.uint64)
-        for j in range(neurons):
-            for a in range(width):
-                for g in range(groups):
-                    words[j, a] |= np.uint64(bits[p, g, j, a]) << np.uint64(8 * g)
-        for code in range(addresses.shape[1]):
-            total = np.uint64(0)
-            for j in range(neurons):
-                total += words[j, addresses[j, code]]
-            best_group, best_count = 0, -1
+    groups, neurons, width = bits.shape
+    words = np.zeros((neurons, width), dtype=np.uint64)
+    for j in range(neurons):
+        for a in range(width):
             for g in range(groups):
-                count = int((total >> np.uint64(8 * g)) & np.uint64(0xFF))
-                if count > best_count:
-                    best_group, best_count = g, count
-            tables[p, code] = best_group
+                words[j, a] |= np.uint64(bits[g, j, a]) << np.uint64(8 * g)
+    for code in range(addresses.shape[1]):
+        total = np.uint64(0)
+        for j in range(neurons):
+            total += words[j, addresses[j, code]]
+        best_group, best_count = 0, -1
+        for g in range(groups):
+            count = int((total >> np.uint64(8 * g)) & np.uint64(0xFF))
+            if count > best_count:
+                best_group, best_count = g, count
+        table[code] = best_group
+
+
+@numba.njit(cache=True, parallel=True)
+def _winners(bits: np.ndarray, addresses: np.ndarray) -> np.ndarray:
+    """Command tables of a stack of networks, networks in parallel."""
+    tables = np.zeros((bits.shape[0], addresses.shape[1]), dtype=np.uint8)
+    for p in numba.prange(bits.shape[0]):
+        _network_winners(bits[p], addresses, tables[p])
+    return tables
+
+
+@numba.njit(cache=True)
+def _winners_serial(bits: np.ndarray, addresses: np.ndarray) -> np.ndarray:
+    """`_winners` on one thread, for small stacks (it also compiles faster)."""
+    tables = np.zeros((bits.shape[0], addresses.shape[1]), dtype=np.uint8)
+    for p in range(bits.shape[0]):
+        _network_winners(bits[p], addresses, tables[p])
     return tables
 
 

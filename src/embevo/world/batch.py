@@ -23,7 +23,13 @@ from embevo.world.grid import build_grid
 from embevo.world.placement import start_poses
 from embevo.world.recording import Recording, Trajectory, buffers
 from embevo.world.rescue import BACK_OFF_SECONDS
-from embevo.world.season import COLLISIONS, STATUS_FIELDS, run_season, sense_all
+from embevo.world.season import (
+    COLLISIONS,
+    STATUS_FIELDS,
+    run_season,
+    run_season_serial,
+    sense_all,
+)
 
 Seed = int | np.random.SeedSequence
 
@@ -135,7 +141,8 @@ class BatchWorld:
         """Advance every arena `steps` control periods, accumulating into score/distance."""
         rec = rec if rec is not None else buffers(None, self.arenas, self.robots, steps)
         g = self._grid
-        run_season(
+        kernel = run_season if self.arenas > 1 else run_season_serial
+        kernel(
             steps, self.pose, self.status, score, distance, self.clock, self.tables,
             self.code_mask, self.speeds(), self.seeds, self._params, self.body.radius,
             self.body.wheel_base, self.step_seconds, self.sensors.angles, self.sensors.beam,

@@ -122,6 +122,22 @@ def run_season(steps, pose, status, score, distance, clock, tables, code_mask, s
 
 
 @numba.njit(cache=True)
+def run_season_serial(steps, pose, status, score, distance, clock, tables, code_mask, speeds,
+                      seeds, params, radius, wheel_base, dt, angles, beam, sensor_range,
+                      noise_sd, false_rate, segments, discs, seg_start, seg_ids, disc_start,
+                      disc_ids, cell, nx, ny, back_steps, rec_slot, rec_every, rec_pose,
+                      rec_command, rec_code, rec_touch):
+    """`run_season` on one thread: a single arena gains nothing from threads, and this
+    kernel compiles in a fraction of the parallel one's time."""
+    for b in range(pose.shape[0]):
+        _arena_season(b, steps, pose, status, score, distance, clock, tables, code_mask,
+                      speeds, seeds, params, radius, wheel_base, dt, angles, beam, sensor_range,
+                      noise_sd, false_rate, segments, discs, seg_start, seg_ids, disc_start,
+                      disc_ids, cell, nx, ny, back_steps, rec_slot, rec_every, rec_pose,
+                      rec_command, rec_code, rec_touch)
+
+
+@numba.njit(cache=True)
 def sense_all(pose, code_mask, seeds, clock, radius, angles, beam, sensor_range, noise_sd,
               false_rate, segments, discs, seg_start, seg_ids, disc_start, disc_ids,
               cell, nx, ny):
