@@ -37,10 +37,14 @@ def make_world(arenas: int) -> BatchWorld:
     return world
 
 
-def first_call() -> float:
-    start = time.perf_counter()
-    make_world(1).working_season(0.1)
-    return time.perf_counter() - start
+def first_call() -> str:
+    """Seconds to the first season of one arena (serial kernel), then of two (parallel)."""
+    times = []
+    for arenas in (1, 2):
+        start = time.perf_counter()
+        make_world(arenas).working_season(0.1)
+        times.append(time.perf_counter() - start)
+    return " ".join(f"{t:.3f}" for t in times)
 
 
 def measure(arenas: int, repeats: int = 3) -> float:
@@ -58,17 +62,17 @@ def _timed(world: BatchWorld) -> float:
 
 def main() -> None:
     if "--first-call" in sys.argv:
-        print(f"{first_call():.3f}")
+        print(first_call())
         return
     with tempfile.TemporaryDirectory() as cache:
         env = {**os.environ, "NUMBA_CACHE_DIR": cache}
         cmd = [sys.executable, __file__, "--first-call"]
-        cold = float(subprocess.run(cmd, env=env, capture_output=True, text=True,
-                                    check=True).stdout)
-        warm = float(subprocess.run(cmd, env=env, capture_output=True, text=True,
-                                    check=True).stdout)
-    print(f"first call, cold (numba compiles) : {cold:6.2f} s")
-    print(f"first call, warm (numba cache)    : {warm:6.2f} s")
+        cold, warm = (
+            [float(t) for t in subprocess.run(cmd, env=env, capture_output=True, text=True,
+                                              check=True).stdout.split()]
+            for _ in range(2))
+    for label, (one, many) in (("cold (numba compiles)", cold), ("warm (numba cache)   ", warm)):
+        print(f"first call, {label}: {one:6.2f} s for B = 1, {many:6.2f} s more for B > 1")
     for arenas in (1, 64):
         wall = measure(arenas)
         steps = arenas * ROBOTS * SEASON / STEP
