@@ -28,7 +28,7 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
 )
 console = Console(stderr=True)
-USER_ERRORS = (ConfigError, ArenaError, RunError, ValueError)
+USER_ERRORS = (ConfigError, ArenaError, RunError)
 
 
 def fail(message: str) -> None:

@@ -10,7 +10,6 @@ sensor noise), 3 the radio, (4, i) robot i, 5 the population's shared selection 
 
 from __future__ import annotations
 
-import json
 import pickle
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -243,8 +242,6 @@ class Run:
                     b, g, idx, heard.time, -1 if frame is None else frame.source,
                     "?" if frame is None else frame.kind.name, heard.damaged, heard.data))
             rep.medium.settle()
-            rep.medium.stats.sent = rep.medium.stats.collided = 0
-            rep.medium.stats.lost = rep.medium.stats.damaged = 0
             for robot, evaluated in zip(rep.robots, chromosomes, strict=True):
                 control = robot.evolution
                 alive = rep.medium.alive(robot.robot_id)
@@ -275,9 +272,3 @@ class Run:
 
     def close(self) -> None:
         self.store.close()
-
-
-def describe(config: Config) -> str:
-    """One line about a config, for listings."""
-    e = config.experiment
-    return json.dumps(e.description)[1:-1]

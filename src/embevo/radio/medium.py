@@ -111,12 +111,12 @@ class SimMedium:
         self.clock += seconds
 
     def settle(self) -> None:
-        """Drop what a finished season leaves behind: stale timers and the transmission
-        log (the monitor has heard it all). Leaves a medium that pickles."""
+        """Drop what a finished season leaves behind: stale timers, the transmission log
+        and the counters (the monitor has heard it all). Leaves a medium that pickles."""
         self._events.clear()
         self._timers.clear()
         self._on_air.clear()
-        self.stats.log.clear()
+        self.stats = MediumStats()
 
     def port(self, node_id: int) -> SimPort:
         return SimPort(self, node_id)
