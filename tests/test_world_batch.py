@@ -107,3 +107,32 @@ def test_unknown_arena_name_lists_the_shipped_ones(tmp_path):
     bad.write_text("name = ")
     with pytest.raises(ArenaError, match="not valid TOML"):
         load_arena(bad)
+
+
+def obstacle_outlines(arena, per_edge=60):
+    """Points along each obstacle's outline (outer walls, walls, boxes, cylinders)."""
+    t = np.linspace(0, 1, per_edge)[:, None]
+    segments = arena.segments
+    outlines = [np.concatenate([s[:2] + t * (s[2:] - s[:2]) for s in segments[:4]])]
+    k = 4
+    for _ in arena.layout.walls:
+        outlines.append(segments[k, :2] + t * (segments[k, 2:] - segments[k, :2]))
+        k += 1
+    for _ in arena.layout.boxes:
+        outlines.append(np.concatenate([s[:2] + t * (s[2:] - s[:2]) for s in segments[k:k + 4]]))
+        k += 4
+    angles = np.linspace(0, 2 * np.pi, 4 * per_edge)
+    for x, y, r in arena.discs:
+        outlines.append(np.stack([x + r * np.cos(angles), y + r * np.sin(angles)], axis=1))
+    return outlines
+
+
+@pytest.mark.parametrize("name", sorted(arena_files()))
+def test_shipped_arenas_have_no_slot_that_traps_a_robot(name):
+    arena = load_arena(name)
+    outlines = obstacle_outlines(arena)
+    diameter = 0.2
+    for i in range(len(outlines)):
+        for j in range(i + 1, len(outlines)):
+            gap = np.linalg.norm(outlines[i][:, None] - outlines[j][None], axis=-1).min()
+            assert not 0.9 * diameter <= gap < 1.4 * diameter, (i, j, gap)

@@ -25,7 +25,9 @@ def test_100000_random_steps_no_overlap_and_nobody_leaves():
     arena = load_arena("complex")
     world = BatchWorld(arena, EXP1, arenas=1, robots=6, seed=3)
     rng = np.random.default_rng(3)
-    world.configure(rng.integers(0, 7, size=(6, CODE_COUNT), dtype=np.uint8))
+    tables = rng.integers(0, 7, size=(6, CODE_COUNT), dtype=np.uint8)
+    tables[:3] = 0  # three robots drive blind, ramming walls, obstacles and each other
+    world.configure(tables)
     result = world.working_season(1000.0, record=Recording(every=1, arenas=(0,)))
     xy = result.trajectory.pose[0, :, :, :2].astype(np.float64)
     assert xy.shape == (100_000, 6, 2)
@@ -39,7 +41,7 @@ def test_100000_random_steps_no_overlap_and_nobody_leaves():
     assert pair.min() > 2 * r - 1e-3
     inside = (xy >= r - 1e-3) & (xy <= np.array([arena.width, arena.height]) - r + 1e-3)
     assert inside.all()
-    assert result.collisions.sum() > 0  # the random networks did hit things
+    assert result.collisions[0, :3].min() > 300  # the blind ones hit things, often
 
 
 @pytest.mark.parametrize("sector", range(12))
@@ -97,3 +99,13 @@ def test_figure6_rules_run_in_the_world():
     world.pose[0, 0] = (5.0, 15.0, 0.0)
     world.configure(np.zeros((1, CODE_COUNT), dtype=np.uint8))
     assert world.working_season(60.0).fitness[0, 0] == 60
+
+
+def test_a_robot_wedged_between_two_walls_spins_free_instead_of_bouncing():
+    slot = open_arena(3.0, walls=[((1.0, 0.2), (1.0, 2.8)), ((1.205, 0.2), (1.205, 2.8))])
+    world = world_with(slot, [(1.1025, 1.5, 0.0)], Command.FF)  # facing the right wall
+    advance(world, 1000)
+    # bouncing between the walls would be a collision every 2 cm of rescue drive: 500 in 10 s;
+    # spinning free it only grazes the slot's sides as it drives along it
+    assert world.status[0, 0, COLLISIONS] <= 60
+    assert abs(world.pose[0, 0, 1] - 1.5) > 0.05

@@ -5,6 +5,10 @@ From the bumper bearing b of the contact the routine first drives straight away 
 fixed time (reversing when the contact is in the front half, forwards when it is in the
 rear half), then spins away from the contact side until the contact lies 135 degrees
 off the heading, so the robot leaves heading away from what it hit.
+
+If that drive itself runs into something (the robot is wedged, say between a wall ahead
+and a box behind), driving again would only bounce it back: the new rescue spins on the
+spot, at least a quarter turn, which a disc robot can always do.
 """
 
 from __future__ import annotations
@@ -18,12 +22,16 @@ CLEAR_BEARING = 0.75 * math.pi
 
 
 @numba.njit(cache=True, inline="always")
-def rescue_plan(bearing: float, speed: float, wheel_base: float, dt: float, back_steps: int):
-    """(drive direction, steps driving, turn direction, steps spinning) for a contact."""
+def rescue_plan(bearing: float, speed: float, wheel_base: float, dt: float, back_steps: int,
+                blocked: bool = False):
+    """(drive direction, steps driving, turn direction, steps spinning) for a contact;
+    `blocked` when the contact interrupted a rescue's drive."""
     if speed <= 0.0:
         return 1, 0, 1, 0
     drive = -1 if abs(bearing) < 0.5 * math.pi else 1
     turn = -1 if bearing > 0.0 else 1
     angle = max(0.0, CLEAR_BEARING - abs(bearing))
+    if blocked:
+        back_steps, angle = 0, max(0.5 * math.pi, angle)
     spin_rate = 2.0 * speed / wheel_base
     return drive, back_steps, turn, int(math.ceil(angle / (spin_rate * dt) - 1e-9))

@@ -39,6 +39,7 @@ def _arena_season(b, steps, pose, status, score, distance, clock, tables, code_m
     right = np.zeros(robots)
     command = np.zeros(robots, dtype=np.int64)
     rescuing = np.zeros(robots, dtype=np.bool_)
+    driving = np.zeros(robots, dtype=np.bool_)
     touching = np.zeros(robots, dtype=np.bool_)
     contact_angle = np.zeros(robots)
     before = np.zeros((robots, 2))
@@ -48,6 +49,7 @@ def _arena_season(b, steps, pose, status, score, distance, clock, tables, code_m
         for r in range(robots):
             st = status[b, r]
             rescuing[r] = st[DRIVE_LEFT] > 0 or st[TURN_LEFT] > 0
+            driving[r] = st[DRIVE_LEFT] > 0
             if rescuing[r]:
                 command[r] = RESCUE
                 v = speeds[b, r, RESCUE_SPEED]
@@ -91,7 +93,8 @@ def _arena_season(b, steps, pose, status, score, distance, clock, tables, code_m
                 st[COLLISIONS] += 1
                 st[HOLD_LEFT] = 0
                 st[DRIVE_DIR], st[DRIVE_LEFT], st[TURN_DIR], st[TURN_LEFT] = rescue_plan(
-                    bearing, speeds[b, r, RESCUE_SPEED], wheel_base, dt, back_steps)
+                    bearing, speeds[b, r, RESCUE_SPEED], wheel_base, dt, back_steps,
+                    driving[r])
             c = command[r]
             moving = (c == FF or c == TRL or c == TLL) and speeds[b, r, FAST] > 0.0
             account_step(params, score[b, r], c, moving, collided)
