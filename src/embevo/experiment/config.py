@@ -6,7 +6,6 @@ is a `ConfigError` whose message names the field's path and what is allowed.
 
 from __future__ import annotations
 
-import tomllib
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Annotated, Literal
@@ -23,6 +22,7 @@ from pydantic import (
 from embevo.fitness import FITNESS_PRESETS
 from embevo.genome import REGIONS
 from embevo.selection import STRATEGIES
+from embevo.tomlfiles import read_named_toml, shipped_files
 from embevo.world.body import RANGE_SETTINGS
 
 PRESET_DIR = Path(__file__).resolve().parents[3] / "experiments"
@@ -158,22 +158,11 @@ def parse_config(data: dict, source: str = "<config>") -> Config:
 
 def preset_files() -> dict[str, Path]:
     """The presets shipped in `experiments/`, by name."""
-    return {path.stem: path for path in sorted(PRESET_DIR.glob("*.toml"), key=lambda p: p.stem)}
+    return shipped_files(PRESET_DIR)
 
 
 def load_config(name_or_path: str | Path) -> Config:
     """The preset called `name_or_path`, or the TOML file at that path."""
-    path = Path(name_or_path)
-    presets = preset_files()
-    if str(name_or_path) in presets:
-        path = presets[str(name_or_path)]
-    elif not path.suffix:
-        raise ConfigError(f"unknown experiment {str(name_or_path)!r}; presets: "
-                          f"{', '.join(presets)} (or give the path of a .toml file)")
-    if not path.is_file():
-        raise ConfigError(f"config file {path} does not exist")
-    try:
-        data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as error:
-        raise ConfigError(f"{path}: not valid TOML: {error}") from None
+    data, path = read_named_toml(name_or_path, preset_files(), "experiment", "presets",
+                                 ConfigError)
     return parse_config(data, str(path))

@@ -8,13 +8,14 @@ Geometry is reduced to segments (walls, box sides) and discs (cylinders) for the
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from embevo.tomlfiles import read_named_toml, shipped_files
 
 ARENA_DIR = Path(__file__).resolve().parents[3] / "arenas"
 
@@ -179,22 +180,10 @@ def build_arena(data: dict, source: str = "<memory>", robots: int = 6) -> Arena:
 
 def arena_files() -> dict[str, Path]:
     """The arena layouts shipped in `arenas/`, by name."""
-    return {path.stem: path for path in sorted(ARENA_DIR.glob("*.toml"), key=lambda p: p.stem)}
+    return shipped_files(ARENA_DIR)
 
 
 def load_arena(name_or_path: str | Path, robots: int = 6) -> Arena:
     """The arena called `name_or_path` in `arenas/`, or the TOML file at that path."""
-    path = Path(name_or_path)
-    if not path.suffix:
-        shipped = arena_files()
-        if str(name_or_path) not in shipped:
-            raise ArenaError(f"unknown arena {str(name_or_path)!r}; shipped: "
-                             f"{', '.join(shipped)} (or give the path of a .toml file)")
-        path = shipped[str(name_or_path)]
-    if not path.is_file():
-        raise ArenaError(f"arena file {path} does not exist")
-    try:
-        data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as error:
-        raise ArenaError(f"{path}: not valid TOML: {error}") from None
+    data, path = read_named_toml(name_or_path, arena_files(), "arena", "shipped", ArenaError)
     return build_arena(data, str(path), robots)

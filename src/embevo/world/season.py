@@ -131,7 +131,8 @@ def run_season_serial(steps, pose, status, score, distance, clock, tables, code_
                       disc_ids, cell, nx, ny, back_steps, rec_slot, rec_every, rec_pose,
                       rec_command, rec_code, rec_touch):
     """`run_season` on one thread: a single arena gains nothing from threads, and this
-    kernel compiles in a fraction of the parallel one's time."""
+    kernel compiles in a fraction of the parallel one's time. (Both spell out their
+    arguments: forwarding them as *args compiles about a second slower.)"""
     for b in range(pose.shape[0]):
         _arena_season(b, steps, pose, status, score, distance, clock, tables, code_mask,
                       speeds, seeds, params, radius, wheel_base, dt, angles, beam, sensor_range,
