@@ -50,7 +50,7 @@ def test_a_dead_robot_is_survived(tmp_path):
 
 
 def records(out):
-    store = Store(Path(out) / STORE_NAME)
+    store = Store.open_readonly(Path(out) / STORE_NAME)
     rows = (store.robot_rows(), store.frame_rows(),
             store._db.execute("SELECT * FROM seasons ORDER BY 1, 2").fetchall(),
             store._db.execute("SELECT * FROM trajectories ORDER BY 1, 2").fetchall())
@@ -122,7 +122,7 @@ def test_sigkill_at_a_random_generation_then_resume_gives_the_same_records(tmp_p
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and process.poll() is None:
         if (out / STORE_NAME).exists():
-            store = Store(out / STORE_NAME)
+            store = Store.open_readonly(out / STORE_NAME)
             done = store.generations_done()
             store.close()
             if done >= kill_after:
@@ -130,7 +130,7 @@ def test_sigkill_at_a_random_generation_then_resume_gives_the_same_records(tmp_p
         time.sleep(0.02)
     process.send_signal(signal.SIGKILL)
     process.wait()
-    store = Store(out / STORE_NAME)
+    store = Store.open_readonly(out / STORE_NAME)
     killed_at = store.generations_done()
     store.close()
     assert kill_after <= killed_at < 40, "the run finished before it could be killed"

@@ -5,13 +5,19 @@ function it calls from another module does: an edited `fitness.account_step` wou
 running inside a cached `world.season` kernel. embevo therefore keeps its numba cache in a
 folder named by a hash of all its source files, so that any change compiles afresh.
 An explicitly set NUMBA_CACHE_DIR is respected.
+
+A user who cannot write the cache location still runs: the cache then goes to a private
+temporary folder that is removed at exit (every run compiles afresh), with one warning.
 """
 
 from __future__ import annotations
 
+import atexit
 import hashlib
 import os
+import shutil
 import sys
+import tempfile
 from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parent
@@ -34,11 +40,30 @@ def cache_dir(environ: dict[str, str]) -> Path:
     return base / f"numba-{source_hash()}"
 
 
+def writable(folder: Path) -> bool:
+    """Whether `folder` exists or can be made, and a file can be written in it."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=folder):
+            return True
+    except OSError:
+        return False
+
+
 def use_source_keyed_cache() -> None:
-    """Point numba's cache at a folder for this exact source, unless one is set."""
-    if "NUMBA_CACHE_DIR" in os.environ:
-        return
-    os.environ["NUMBA_CACHE_DIR"] = str(cache_dir(dict(os.environ)))
+    """Point numba's cache at a folder for this exact source, or at a temporary folder
+    when that one cannot be written."""
+    wanted = cache_dir(dict(os.environ))
+    if writable(wanted):
+        if "NUMBA_CACHE_DIR" in os.environ:
+            return
+        os.environ["NUMBA_CACHE_DIR"] = str(wanted)
+    else:
+        fallback = tempfile.mkdtemp(prefix="embevo-numba-")
+        atexit.register(shutil.rmtree, fallback, ignore_errors=True)
+        print(f"warning: cannot write the numba cache at {wanted}; compiling without a "
+              "lasting cache (set NUMBA_CACHE_DIR to a writable folder)", file=sys.stderr)
+        os.environ["NUMBA_CACHE_DIR"] = fallback
     if "numba" in sys.modules:
         from numba.core import config
 

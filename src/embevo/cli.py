@@ -1,25 +1,50 @@
 """The `embevo` command: a thin layer over the library.
 
-Every error a user can cause (a bad config, a missing arena, an existing output folder)
-ends with exit code 2 and one line naming what is wrong; never a traceback.
+Every error a user can cause (a bad config or arena, a damaged or busy run folder, a bad
+command line, a full disk) ends with exit code 2 and one line naming what is wrong;
+never a traceback, and nothing already recorded is lost. Ctrl-C keeps every finished
+generation and exits with 130. Logs go to standard error, results to standard output.
 """
 
 from __future__ import annotations
 
 import sys
+import time
+from collections.abc import Sequence
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Annotated
 
 import typer
 from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.progress import (
+    BarColumn,
+    MofNCompleteColumn,
+    Progress,
+    TextColumn,
+    TimeElapsedColumn,
+    TimeRemainingColumn,
+)
 from rich.table import Table
 
 from embevo import __version__
-from embevo.experiment.config import Config, ConfigError, load_config, parse_config, preset_files
+from embevo.experiment import runfolder
+from embevo.experiment.checkpoint import CheckpointError
+from embevo.experiment.config import (
+    Config,
+    ConfigError,
+    load_config,
+    parse_config,
+    preset_files,
+)
 from embevo.experiment.runner import GenerationSummary, Run, RunError
-from embevo.monitor.store import STORE_NAME, Store
-from embevo.world.arena import ArenaError
+from embevo.monitor.store import STORE_NAME, Store, StoreError
+from embevo.world.arena import ArenaError, arena_files, load_arena
+
+try:
+    from typer._click import exceptions as click_exceptions
+except ImportError:  # a typer that does not vendor click
+    from click import exceptions as click_exceptions
 
 app = typer.Typer(
     help="Embodied evolution of RAM-network robot controllers (do Valle Simoes, 2008).",
@@ -28,12 +53,33 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
 )
 console = Console(stderr=True)
-USER_ERRORS = (ConfigError, ArenaError, RunError)
+USER_ERRORS = (ConfigError, ArenaError, RunError, StoreError, CheckpointError,
+               runfolder.FolderError)
+LOG_EVERY = 10
+"""Generations between log lines when standard error is not a terminal."""
 
 
 def fail(message: str) -> None:
     typer.echo(f"error: {message}", err=True)
     raise typer.Exit(2)
+
+
+def log(message: str) -> None:
+    typer.echo(message, err=True)
+
+
+def _show_version(value: bool) -> None:
+    if value:
+        typer.echo(f"embevo {__version__}")
+        raise typer.Exit(0)
+
+
+@app.callback()
+def _root(
+    version: Annotated[bool, typer.Option("--version", callback=_show_version, is_eager=True,
+                                          help="Print embevo's version and exit.")] = False,
+) -> None:
+    """Embodied evolution of RAM-network robot controllers (do Valle Simoes, 2008)."""
 
 
 def override(config: Config, section: str, **values: object) -> Config:
@@ -45,12 +91,32 @@ def override(config: Config, section: str, **values: object) -> Config:
     return parse_config(data, "command line")
 
 
+def output_folder(out: str | None, config: Config) -> Path:
+    if out is None:
+        return Path("results") / config.experiment.name
+    if not out.strip():
+        raise runfolder.FolderError("--out must name a folder (got an empty string)")
+    return Path(out)
+
+
 def drive(run: Run) -> None:
+    """Run the remaining generations with a progress bar on a terminal, or a log line
+    every `LOG_EVERY` generations elsewhere."""
     total = run.config.experiment.generations
+    started = time.perf_counter()
+    if not console.is_terminal:
+        def line(summary: GenerationSummary) -> None:
+            done = summary.generation + 1
+            if done % LOG_EVERY == 0 or done == total:
+                log(f"generation {done}/{total}  average {summary.average:7.1f}  "
+                    f"best {summary.best:7.1f}  elapsed {time.perf_counter() - started:6.1f} s")
+
+        run.run(line)
+        return
     columns = (TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
                TextColumn("avg {task.fields[average]:7.1f}  best {task.fields[best]:7.1f}"),
-               TimeElapsedColumn())
-    with Progress(*columns, console=console, transient=not console.is_terminal) as progress:
+               TimeElapsedColumn(), TimeRemainingColumn())
+    with Progress(*columns, console=console) as progress:
         task = progress.add_task(run.config.experiment.name, total=total,
                                  completed=run.generation, average=0.0, best=0.0)
 
@@ -60,12 +126,40 @@ def drive(run: Run) -> None:
         run.run(show)
 
 
-def finish(run: Run) -> None:
-    from embevo.monitor.plots import experiment_figures
-
-    figures = experiment_figures(run.store, run.out / "figures", run.config.experiment.name)
+def carry_out(run: Run) -> None:
+    """Drive `run` to its end and draw its figures. Ctrl-C, a full disk or an unwritable
+    folder stop it with every finished generation kept and the way to resume said."""
+    out = run.out
+    try:
+        drive(run)
+    except KeyboardInterrupt:
+        run.close("interrupted")
+        log(f"interrupted: the records keep all {run.generation} finished generations; "
+            f"continue with `embevo resume {out}`")
+        raise typer.Exit(130) from None
+    except StoreError as error:
+        run.close("failed")
+        fail(f"{error}; the {run.generation} finished generations are kept: free space or "
+             f"permissions, then `embevo resume {out}`")
+    except BaseException:
+        run.close("crashed")
+        raise
+    try:
+        figures = draw_figures(run.store, out / "figures")
+    except (OSError, StoreError) as error:
+        run.close("finished")
+        fail(f"the run is recorded but its figures could not be written ({error}); "
+             f"`embevo plot {out} --figures DIR` draws them elsewhere")
+    run.close("finished")
     typer.echo(f"records: {run.store.path}")
     typer.echo(f"figures: {', '.join(str(p) for p in figures if p.suffix == '.png')}")
+
+
+def draw_figures(store: Store, folder: Path) -> list[Path]:
+    from embevo.monitor.plots import experiment_figures
+
+    name = store.meta()["config"]["experiment"]["name"]
+    return experiment_figures(store, folder, name)
 
 
 @app.command()
@@ -75,22 +169,29 @@ def run(
     generations: Annotated[int | None, typer.Option(help="Generations to run.")] = None,
     replicates: Annotated[int | None, typer.Option(help="Independent populations.")] = None,
     seed: Annotated[int | None, typer.Option(help="Experiment seed.")] = None,
-    out: Annotated[Path | None, typer.Option(help="Output folder [default: results/NAME].")]
+    out: Annotated[str | None, typer.Option(help="Output folder [default: results/NAME].")]
     = None,
     force: Annotated[bool, typer.Option(help="Overwrite a run already in the folder.")] = False,
 ) -> None:
-    """Run an experiment: records in OUT/records.sqlite, figures in OUT/figures."""
+    """Run an experiment: records in OUT/records.sqlite, figures in OUT/figures, the
+    resolved config in OUT/config.toml and provenance in OUT/run.json."""
     try:
         config = load_config(experiment)
-        config = override(config, "experiment", generations=generations,
-                          replicates=replicates, seed=seed)
-        target = out or Path("results") / config.experiment.name
-        active = Run.start(config, target, force=force)
+        overrides = {k: v for k, v in (("generations", generations),
+                                       ("replicates", replicates), ("seed", seed))
+                     if v is not None}
+        config = override(config, "experiment", **overrides)
+        target = output_folder(out, config)
+        provenance = runfolder.provenance(experiment, overrides, config.experiment.seed)
+        active = Run.start(config, target, force=force, provenance=provenance)
     except USER_ERRORS as error:
         fail(str(error))
-    drive(active)
-    finish(active)
-    active.close()
+    kind = "preset" if experiment in preset_files() else "config"
+    log(f"{kind}: {experiment}")
+    log(f"seed: {config.experiment.seed}")
+    log(f"replicates: {config.experiment.replicates}")
+    log(f"output: {target}")
+    carry_out(active)
 
 
 @app.command()
@@ -100,29 +201,46 @@ def resume(out: Annotated[Path, typer.Argument(help="The folder of a run.")]) ->
         active = Run.resume(out)
     except USER_ERRORS as error:
         fail(str(error))
+    total = active.config.experiment.generations
     if active.finished:
-        typer.echo(f"{out}: all {active.generation} generations are done")
-    drive(active)
-    finish(active)
-    active.close()
+        log(f"{out}: all {total} generations are done")
+    else:
+        log(f"resuming {out} at generation {active.generation + 1} of {total}")
+    carry_out(active)
 
 
-def open_store(out: Path) -> Store:
-    if not (out / STORE_NAME).exists():
-        fail(f"{out} holds no run ({STORE_NAME} is missing)")
-    return Store(out / STORE_NAME)
+@contextmanager
+def reading(out: Path):
+    """The run in `out`, opened read-only; damage is a one-line error."""
+    try:
+        store = Store.open_readonly(out / STORE_NAME)
+    except StoreError as error:
+        fail(str(error))
+    try:
+        yield store
+    except (StoreError, ArenaError) as error:
+        fail(str(error))
+    finally:
+        store.close()
 
 
 @app.command()
-def plot(out: Annotated[Path, typer.Argument(help="The folder of a run.")]) -> None:
+def plot(
+    out: Annotated[Path, typer.Argument(help="The folder of a run.")],
+    figures: Annotated[Path | None, typer.Option(
+        help="Where to write the figures [default: OUT/figures].")] = None,
+) -> None:
     """Draw the chapter's figures (PNG and SVG) from a run's records."""
-    from embevo.monitor.plots import experiment_figures
-
-    store = open_store(out)
-    if store.generations_done() == 0:
-        fail(f"{out} has no finished generation yet")
-    name = store.meta()["config"]["experiment"]["name"]
-    for path in experiment_figures(store, out / "figures", name):
+    target = figures or out / "figures"
+    with reading(out) as store:
+        if store.generations_done() == 0:
+            fail(f"{out} has no finished generation yet")
+        try:
+            paths = draw_figures(store, target)
+        except OSError as error:
+            fail(f"cannot write figures in {target} ({error.strerror or error}); "
+                 "give --figures DIR")
+    for path in paths:
         typer.echo(str(path))
 
 
@@ -131,24 +249,45 @@ def animate(
     out: Annotated[Path, typer.Argument(help="The folder of a run.")],
     generation: Annotated[int, typer.Option(help="Generation to animate (1-based).")],
     replicate: Annotated[int, typer.Option(help="Replicate (recorded ones only).")] = 0,
-    speed: Annotated[float, typer.Option(help="Playback speed, times real time.")] = 5.0,
+    speed: Annotated[float, typer.Option(help="Playback speed, times real time (> 0).")] = 5.0,
+    figures: Annotated[Path | None, typer.Option(
+        help="Where to write the GIF [default: OUT/figures].")] = None,
 ) -> None:
     """Animate one working season (GIF): the arena, the robots and their paths."""
     from embevo.monitor.plots import animate_season
 
-    store = open_store(out)
-    done = store.generations_done()
-    if not 1 <= generation <= done:
-        fail(f"--generation must be 1..{done} for {out}")
-    try:
-        typer.echo(str(animate_season(store, out / "figures", replicate, generation - 1,
-                                      speed=speed)))
-    except ValueError as error:
-        fail(str(error))
+    if not 0.01 <= speed <= 1000:
+        fail(f"--speed must be within 0.01..1000 (times real time), got {speed}")
+    target = figures or out / "figures"
+    with reading(out) as store:
+        done = store.generations_done()
+        if done == 0:
+            fail(f"{out} has no finished generation yet")
+        if not 1 <= generation <= done:
+            fail(f"--generation must be 1..{done} for {out}")
+        columns = (TextColumn("drawing"), BarColumn(), MofNCompleteColumn(),
+                   TimeElapsedColumn(), TimeRemainingColumn())
+        with Progress(*columns, console=console, disable=not console.is_terminal) as bar:
+            task = bar.add_task("frames", total=None)
+
+            def drawn(done: int, total: int) -> None:
+                bar.update(task, completed=done + 1, total=total)
+
+            if not console.is_terminal:
+                log(f"drawing generation {generation}, replicate {replicate} ...")
+            try:
+                path = animate_season(store, target, replicate, generation - 1, speed=speed,
+                                      progress=drawn)
+            except ValueError as error:
+                fail(str(error))
+            except OSError as error:
+                fail(f"cannot write the GIF in {target} ({error.strerror or error}); "
+                     "give --figures DIR")
+    typer.echo(str(path))
 
 
 def _fmt(stat: tuple[float, float, float] | None) -> str:
-    if stat is None:
+    if stat is None or stat[0] != stat[0]:
         return "-"
     median, q1, q3 = stat
     return f"{median:.0f} [{q1:.0f}, {q3:.0f}]"
@@ -162,17 +301,18 @@ def report(
 ) -> None:
     """Statistics over each experiment's replicates: median [IQR] of the population average
     and the best robot at generations 30, 60, 120; the first generation whose average
-    reaches the threshold; drops of the best robot by more than 100."""
+    reaches the threshold; drops of the best robot by more than 100. Dead robots do not
+    count."""
     from embevo.monitor.stats import CHECKPOINTS, summarise
 
     rows = []
     for out in outs:
-        store = open_store(out)
-        name = store.meta()["config"]["experiment"]["name"]
-        try:
-            s = summarise(name, store, threshold)
-        except ValueError as error:
-            fail(str(error))
+        with reading(out) as store:
+            name = store.meta()["config"]["experiment"]["name"]
+            try:
+                s = summarise(name, store, threshold)
+            except ValueError as error:
+                fail(str(error))
         cells = [s.name, str(s.replicates), str(s.generations)]
         for g in CHECKPOINTS:
             cells += [_fmt(s.at[g][0] if s.at[g] else None), _fmt(s.at[g][1] if s.at[g] else None)]
@@ -199,13 +339,27 @@ def report(
 @app.command()
 def experiments() -> None:
     """List the experiment presets, one line each."""
-    for name, path in preset_files().items():
+    for name in preset_files():
         try:
-            config = load_config(path)
+            config = load_config(name)
         except ConfigError as error:
             typer.echo(f"{name:12s} (broken: {error})")
             continue
         typer.echo(f"{name:12s} {config.experiment.description}")
+
+
+@app.command()
+def arenas() -> None:
+    """List the shipped arenas, one line each: size and obstacles."""
+    for name in arena_files():
+        try:
+            arena = load_arena(name)
+        except ArenaError as error:
+            typer.echo(f"{name:12s} (broken: {error})")
+            continue
+        layout = arena.layout
+        typer.echo(f"{name:12s} {arena.width:g} x {arena.height:g} m, {len(layout.walls)} walls, "
+                   f"{len(layout.boxes)} boxes, {len(layout.cylinders)} cylinders")
 
 
 @app.command()
@@ -214,11 +368,21 @@ def version() -> None:
     typer.echo(__version__)
 
 
-def main() -> None:
-    """Console-script entry point."""
+def main(argv: Sequence[str] | None = None) -> None:
+    """Console-script entry point; exits with the command's code (2 for a user error,
+    130 for Ctrl-C)."""
     try:
-        app()
-    except KeyboardInterrupt:
-        console.print("interrupted: the records hold every finished generation; "
-                      "continue with `embevo resume OUT`")
-        sys.exit(130)
+        code = app(args=list(sys.argv[1:] if argv is None else argv), prog_name="embevo",
+                   standalone_mode=False)
+    except click_exceptions.NoArgsIsHelpError as error:
+        typer.echo(error.ctx.get_help())
+        code = 0
+    except click_exceptions.UsageError as error:
+        where = f" (see `{error.ctx.command_path} --help`)" if error.ctx else ""
+        message = " ".join(error.format_message().split())
+        typer.echo(f"error: {message}{where}", err=True)
+        code = 2
+    except (click_exceptions.Abort, KeyboardInterrupt):
+        typer.echo("interrupted", err=True)
+        code = 130
+    sys.exit(code if isinstance(code, int) else 0)

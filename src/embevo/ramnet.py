@@ -105,12 +105,14 @@ def evaluate(
 
 
 def compile_tables(
-    spec: NetworkSpec, connectivity: np.ndarray, network_bits: np.ndarray
+    spec: NetworkSpec, connectivity: np.ndarray, network_bits: np.ndarray,
+    addresses: np.ndarray | None = None,
 ) -> np.ndarray:
     """The command for each of the 2**16 codes, for one network or a stack of them.
 
     `network_bits` is (total_bits,) or (P, total_bits); the result is (65536,) or
-    (P, 65536) uint8. Equal to `evaluate` on every input.
+    (P, 65536) uint8. Equal to `evaluate` on every input. `addresses` is
+    `all_addresses(connectivity)`, for a caller that compiles often with one matrix.
     """
     bits = np.asarray(network_bits, dtype=np.uint8)
     single = bits.ndim == 1
@@ -118,19 +120,15 @@ def compile_tables(
         bits.reshape(-1, spec.groups, spec.neurons, spec.bits_per_neuron)
     )
     winners = _winners if bits.shape[0] >= PARALLEL_STACK else _winners_serial
-    tables = winners(bits, _all_addresses(connectivity))
+    if addresses is None:
+        addresses = all_addresses(connectivity)
+    tables = winners(bits, addresses)
     return tables[0] if single else tables
 
 
-def _all_addresses(connectivity: np.ndarray) -> np.ndarray:
-    key = connectivity.tobytes() + bytes(connectivity.shape)
-    if key not in _ADDRESS_CACHE:
-        _ADDRESS_CACHE.clear()
-        _ADDRESS_CACHE[key] = np.ascontiguousarray(neuron_addresses(connectivity, ALL_CODES))
-    return _ADDRESS_CACHE[key]
-
-
-_ADDRESS_CACHE: dict[bytes, np.ndarray] = {}
+def all_addresses(connectivity: np.ndarray) -> np.ndarray:
+    """The address each neuron position forms for every one of the 2**16 codes."""
+    return np.ascontiguousarray(neuron_addresses(connectivity, ALL_CODES))
 
 
 @numba.njit(cache=True, inline="always")

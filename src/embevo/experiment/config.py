@@ -1,12 +1,16 @@
 """Validated experiment configuration, loaded from TOML.
 
-Every section and key is checked: an unknown key, a wrong type or a value out of range
-is a `ConfigError` whose message names the field's path and what is allowed.
+Every section and key is checked: an unknown key, a wrong type (types are strict: `true`
+is not a number), a value out of range, infinity or NaN, or a combination the program
+cannot run (a chromosome larger than a mating call can carry, a season too long to hold
+in memory) is a `ConfigError` whose message names the field's path and what is allowed.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable
+from importlib.resources.abc import Traversable
 from pathlib import Path
 from typing import Annotated, Literal
 
@@ -17,15 +21,26 @@ from pydantic import (
     Field,
     ValidationError,
     field_validator,
+    model_validator,
 )
 
+from embevo.experiment.handdesigned import HAND_DESIGNED_GROUPS
 from embevo.fitness import FITNESS_PRESETS
-from embevo.genome import REGIONS
+from embevo.genome import REGIONS, ChromosomeLayout
+from embevo.radio.frames import MAX_CHROMOSOME_BITS
+from embevo.ramnet import CODE_COUNT
 from embevo.selection import STRATEGIES
 from embevo.tomlfiles import read_named_toml, shipped_files
 from embevo.world.body import RANGE_SETTINGS
 
-PRESET_DIR = Path(__file__).resolve().parents[3] / "experiments"
+MAX_SEASON_STEPS = 1_000_000
+"""Most control periods in one working season (10,000 s at the chapter's 10 ms)."""
+MAX_TRAJECTORY_BYTES = 1 << 30
+"""Most memory the recorded trajectories of one working season may take."""
+MAX_COMMAND_TABLES = 16_384
+"""Most robots in one batch (replicates x robots): each has a 64 kB command table."""
+TRAJECTORY_SAMPLE_BYTES = 3 * 4 + 1 + 4 + 1
+"""Bytes per recorded robot and sample: pose (3 float32), command, code, touching."""
 
 
 class ConfigError(ValueError):
@@ -45,11 +60,12 @@ def one_of(names: Iterable[str], what: str) -> AfterValidator:
 
 
 class _Section(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True, allow_inf_nan=False)
 
 
 class ExperimentSection(_Section):
-    name: str = "experiment"
+    name: Annotated[str, Field(min_length=1, max_length=100, pattern=r"^[A-Za-z0-9._-]+$")] = (
+        "experiment")
     description: str = ""
     seed: Annotated[int, Field(ge=0)] = 1
     generations: Annotated[int, Field(ge=1, le=100_000)] = 120
@@ -84,8 +100,23 @@ class EvolutionSection(_Section):
 
 
 class SeasonSection(_Section):
-    seconds: Annotated[float, Field(gt=0, le=3600)] = 60.0
+    seconds: Annotated[float, Field(gt=0, le=10_000)] = 60.0
     step: Annotated[float, Field(gt=0, le=0.1)] = 0.01
+
+    @model_validator(mode="after")
+    def _whole_steps(self) -> SeasonSection:
+        per_second = 1.0 / self.step
+        if abs(per_second - round(per_second)) > 1e-6 * per_second:
+            raise ValueError(f"step {self.step} s is not a whole number of steps a second "
+                             "(for example 0.01, 0.005, 0.02)")
+        steps = self.seconds / self.step
+        if abs(steps - round(steps)) > 1e-6 * steps or round(steps) < 1:
+            raise ValueError(f"seconds {self.seconds} is not a whole number of {self.step} s "
+                             "steps")
+        if round(steps) > MAX_SEASON_STEPS:
+            raise ValueError(f"{round(steps)} steps a season; at most {MAX_SEASON_STEPS} "
+                             "(seconds / step)")
+        return self
 
 
 class FitnessSection(_Section):
@@ -100,14 +131,14 @@ class WorldSection(_Section):
 
 
 class RadioSection(_Section):
-    bit_rate: Annotated[float, Field(gt=0)] = 1200.0
+    bit_rate: Annotated[float, Field(ge=1, le=10_000_000)] = 1200.0
     loss: Annotated[float, Field(ge=0.0, le=1.0)] = 0.0
     corruption: Annotated[float, Field(ge=0.0, le=1.0)] = 0.0
     duplication: Annotated[float, Field(ge=0.0, le=1.0)] = 0.0
 
 
 class DeadRobot(_Section):
-    robot: Annotated[int, Field(ge=1)]
+    robot: Annotated[int, Field(ge=1, le=64)]
     generation: Annotated[int, Field(ge=0)] = 0
 
 
@@ -116,7 +147,7 @@ class FaultsSection(_Section):
 
 
 class RecordSection(_Section):
-    trajectory_every: Annotated[int, Field(ge=1)] = 10
+    trajectory_every: Annotated[int, Field(ge=1, le=MAX_SEASON_STEPS)] = 10
     trajectory_replicates: list[Annotated[int, Field(ge=0)]] = [0]
 
 
@@ -134,6 +165,50 @@ class Config(_Section):
     faults: FaultsSection = FaultsSection()
     record: RecordSection = RecordSection()
 
+    @model_validator(mode="after")
+    def _runnable(self) -> Config:
+        for problem in runnable_problems(self):
+            raise ValueError(problem)
+        return self
+
+    @property
+    def season_steps(self) -> int:
+        return int(round(self.season.seconds / self.season.step))
+
+
+def runnable_problems(config: Config) -> list[str]:
+    """What makes a config the schema accepts impossible to run, each naming its fields."""
+    problems = []
+    n, robots = config.network, config.population.robots
+    bits = ChromosomeLayout(n.groups * n.neurons * 2**n.inputs).length
+    if bits > MAX_CHROMOSOME_BITS:
+        problems.append(f"network.inputs: a chromosome of {bits} bits (groups x neurons x "
+                        f"2^inputs + 26); a mating call carries at most {MAX_CHROMOSOME_BITS}")
+    if config.population.init == "hand-designed" and n.groups < HAND_DESIGNED_GROUPS:
+        problems.append(f"population.init: 'hand-designed' needs network.groups >= "
+                        f"{HAND_DESIGNED_GROUPS} (FF..TLS2), got {n.groups}")
+    for i, dead in enumerate(config.faults.dead):
+        if dead.robot > robots:
+            problems.append(f"faults.dead.{i}.robot: robot {dead.robot} is not in the team "
+                            f"of {robots} (allowed: 1..{robots})")
+    replicates = config.experiment.replicates
+    for b in config.record.trajectory_replicates:
+        if b >= replicates:
+            problems.append(f"record.trajectory_replicates: replicate {b} does not exist "
+                            f"(allowed: 0..{replicates - 1})")
+    if replicates * robots > MAX_COMMAND_TABLES:
+        problems.append(f"experiment.replicates x population.robots = {replicates * robots}; "
+                        f"at most {MAX_COMMAND_TABLES} robots in one run "
+                        f"({CODE_COUNT // 1024} kB of command table each)")
+    recorded = len(set(config.record.trajectory_replicates))
+    samples = math.ceil(config.season_steps / config.record.trajectory_every)
+    size = recorded * samples * robots * TRAJECTORY_SAMPLE_BYTES
+    if size > MAX_TRAJECTORY_BYTES:
+        problems.append(f"record: recording {recorded} replicate(s) every "
+                        f"{config.record.trajectory_every} steps needs {size >> 20} MB a season; "
+                        f"at most {MAX_TRAJECTORY_BYTES >> 20} MB (raise trajectory_every)")
+    return problems
+
 
 def _describe(error: dict, model: type[BaseModel]) -> str:
     path = ".".join(str(p) for p in error["loc"])
@@ -145,7 +220,7 @@ def _describe(error: dict, model: type[BaseModel]) -> str:
         allowed = ", ".join(owner.model_fields) if owner else "see the presets"
         return f"unknown key {path!r}; allowed here: {allowed}"
     message = error["msg"].removeprefix("Value error, ")
-    return f"{path}: {message}"
+    return f"{path}: {message}" if path else message
 
 
 def parse_config(data: dict, source: str = "<config>") -> Config:
@@ -154,15 +229,29 @@ def parse_config(data: dict, source: str = "<config>") -> Config:
         return Config.model_validate(data)
     except ValidationError as error:
         raise ConfigError(f"{source}: {_describe(error.errors()[0], Config)}") from None
+    except RecursionError:
+        raise ConfigError(f"{source}: nested too deeply") from None
 
 
-def preset_files() -> dict[str, Path]:
-    """The presets shipped in `experiments/`, by name."""
-    return shipped_files(PRESET_DIR)
+def preset_files() -> dict[str, Traversable]:
+    """The presets shipped in the package (`embevo/presets/`), by name."""
+    return shipped_files("presets")
+
+
+def _resolve_arena(data: dict, folder: Path) -> dict:
+    """`data` with a relative `[world] arena` path made relative to the config's folder."""
+    world = data.get("world")
+    arena = world.get("arena") if isinstance(world, dict) else None
+    if not isinstance(arena, str) or not Path(arena).suffix or Path(arena).is_absolute():
+        return data
+    return {**data, "world": {**world, "arena": str(folder / arena)}}
 
 
 def load_config(name_or_path: str | Path) -> Config:
-    """The preset called `name_or_path`, or the TOML file at that path."""
+    """The preset called `name_or_path`, or the TOML file at that path. A relative arena
+    path in a file is taken relative to that file's folder."""
     data, path = read_named_toml(name_or_path, preset_files(), "experiment", "presets",
                                  ConfigError)
+    if isinstance(path, Path):
+        data = _resolve_arena(data, path.parent)
     return parse_config(data, str(path))

@@ -23,6 +23,8 @@ from embevo.ramnet import NetworkSpec, compile_tables, train
 
 CLEAR, FAR, NEAR = 0, 1, 3
 """A sensor's 2-bit reading: lines (a, b) as bit 0 and bit 1."""
+HAND_DESIGNED_GROUPS = int(Command.TLS2) + 1
+"""Discriminators the designer's rule needs: it uses the commands FF..TLS2."""
 
 
 def designer_command(readings: tuple[int, ...]) -> Command:
@@ -54,8 +56,8 @@ def rule_table() -> tuple[np.ndarray, np.ndarray]:
 
 def hand_designed_network(spec: NetworkSpec, connectivity: np.ndarray) -> np.ndarray:
     """The network bits of the hand-designed controller for this connectivity."""
-    if spec.groups <= int(Command.TLS2):
-        raise ValueError(f"the hand-designed controller needs {int(Command.TLS2) + 1} "
+    if spec.groups < HAND_DESIGNED_GROUPS:
+        raise ValueError(f"the hand-designed controller needs {HAND_DESIGNED_GROUPS} "
                          f"discriminators (FF..TLS2), the network has {spec.groups}")
     codes, commands = rule_table()
     return train(spec, connectivity, np.zeros(spec.total_bits, dtype=np.uint8), codes, commands)

@@ -10,7 +10,7 @@ sensor noise), 3 the radio, (4, i) robot i, 5 the population's shared selection 
 
 from __future__ import annotations
 
-import pickle
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,7 +18,9 @@ from pathlib import Path
 import numpy as np
 
 from embevo import __version__
-from embevo.experiment.config import Config, parse_config
+from embevo.experiment import runfolder
+from embevo.experiment.checkpoint import CheckpointError, pack_checkpoint, unpack_checkpoint
+from embevo.experiment.config import Config, ConfigError, parse_config
 from embevo.experiment.handdesigned import hand_designed_network
 from embevo.experiment.mating import run_mating_season
 from embevo.fitness import rules_named
@@ -33,14 +35,17 @@ from embevo.monitor.store import (
     arrays_to_bytes,
     pack_bits,
 )
+from embevo.radio.frames import Channel
 from embevo.radio.medium import MediumConfig, SimMedium
-from embevo.ramnet import NetworkSpec, compile_tables, connectivity_matrix
+from embevo.ramnet import NetworkSpec, all_addresses, compile_tables, connectivity_matrix
 from embevo.robot.evolution import MatingRules
 from embevo.robot.robot import Robot
 from embevo.seeding import child, generator
 from embevo.selection import make_strategy
 from embevo.world import BatchWorld, SensorModel
-from embevo.world.arena import Arena, build_arena, load_arena
+from embevo.world.arena import Arena, ArenaError, build_arena, load_arena
+from embevo.world.batch import SeasonResult
+from embevo.world.placement import NoRoomError
 from embevo.world.recording import Recording
 
 
@@ -50,17 +55,33 @@ class RunError(RuntimeError):
 
 @dataclass
 class Replicate:
-    """One population: its robots, its radio and the monitor listening to it."""
+    """One population: its robots, its radio and the monitor listening to it; the
+    addresses its connectivity forms for every sensor code (for compiling tables)."""
 
     connectivity: np.ndarray
+    addresses: np.ndarray
     robots: list[Robot]
     medium: SimMedium
     listener: Listener
 
+    def state(self) -> dict:
+        return {"medium": self.medium.state(),
+                "robots": [r.evolution.state() for r in self.robots]}
+
+    def restore(self, state: dict) -> None:
+        if len(state["robots"]) != len(self.robots):
+            raise CheckpointError(f"the checkpoint has {len(state['robots'])} robots, "
+                                  f"the config {len(self.robots)}")
+        self.medium.restore(state["medium"])
+        for robot, saved in zip(self.robots, state["robots"], strict=True):
+            robot.evolution.restore(saved)
+            robot.reconfigure()
+
 
 @dataclass(frozen=True)
 class GenerationSummary:
-    """What a progress display shows after each generation (replicate means)."""
+    """What a progress display shows after each generation: over replicates, the mean
+    of the population average and of the best robot (live robots only)."""
 
     generation: int
     average: float
@@ -87,8 +108,12 @@ def mating_rules(config: Config, replicate_seed: np.random.SeedSequence,
         evolvable=layout.evolvable_mask(e.regions),
         back_mutation=e.back_mutation,
         shared_seed=int(child(replicate_seed, 5).generate_state(1)[0]),
-        bit_rate=config.radio.bit_rate,
+        channel=channel(config),
     )
+
+
+def channel(config: Config) -> Channel:
+    return Channel(bit_rate=config.radio.bit_rate)
 
 
 def initial_chromosomes(config: Config, layout: ChromosomeLayout, spec: NetworkSpec,
@@ -111,8 +136,9 @@ def new_replicate(config: Config, b: int) -> Replicate:
     connectivity = connectivity_matrix(spec, generator(seed, 0))
     rules = mating_rules(config, seed, layout)
     r = config.radio
-    medium = SimMedium(MediumConfig(bit_rate=r.bit_rate, loss=r.loss, corruption=r.corruption,
-                                    duplication=r.duplication), generator(seed, 3))
+    medium = SimMedium(MediumConfig(channel=rules.channel, loss=r.loss,
+                                    corruption=r.corruption, duplication=r.duplication),
+                       generator(seed, 3))
     listener = Listener()
     medium.listen(listener)
     robots = []
@@ -122,7 +148,7 @@ def new_replicate(config: Config, b: int) -> Replicate:
                       generator(seed, 4, i), speeds_evolved="speeds" in config.evolution.regions)
         medium.attach(robot.evolution)
         robots.append(robot)
-    return Replicate(connectivity, robots, medium, listener)
+    return Replicate(connectivity, all_addresses(connectivity), robots, medium, listener)
 
 
 def new_world(config: Config, arena: Arena) -> BatchWorld:
@@ -130,61 +156,116 @@ def new_world(config: Config, arena: Arena) -> BatchWorld:
     sensors = SensorModel(range_setting=w.range, noise_sd=w.noise_sd, false_rate=w.false_rate)
     seeds = [child(child(config.experiment.seed, b), 2)
              for b in range(config.experiment.replicates)]
-    return BatchWorld(arena, rules_named(config.fitness.rules), arenas=len(seeds),
-                      robots=config.population.robots, seed=seeds, sensors=sensors,
-                      step_seconds=config.season.step)
+    try:
+        return BatchWorld(arena, rules_named(config.fitness.rules), arenas=len(seeds),
+                          robots=config.population.robots, seed=seeds, sensors=sensors,
+                          step_seconds=config.season.step)
+    except NoRoomError as error:
+        raise ArenaError(f"{arena.source}: no room to place {config.population.robots} "
+                         f"robots for this seed ({error})") from None
+
+
+def _default_provenance(config: Config) -> dict:
+    return runfolder.provenance(config.experiment.name, {}, config.experiment.seed)
 
 
 class Run:
-    """A run of one experiment config into one output folder."""
+    """A run of one experiment config into one output folder, which it holds locked."""
 
     def __init__(self, config: Config, arena: Arena, store: Store, world: BatchWorld,
-                 replicates: list[Replicate], generation: int) -> None:
+                 replicates: list[Replicate], generation: int, lock: runfolder.FolderLock,
+                 provenance: dict) -> None:
         self.config, self.arena, self.store = config, arena, store
         self.world, self.replicates, self.generation = world, replicates, generation
         self.spec = network_spec(config)
         self.layout = ChromosomeLayout(self.spec.total_bits)
+        self._lock, self._provenance = lock, provenance
 
     @classmethod
-    def start(cls, config: Config, out: Path, force: bool = False) -> Run:
-        """A new run writing into `out` (refused if `out` holds a run, unless `force`)."""
+    def start(cls, config: Config, out: Path, force: bool = False,
+              provenance: dict | None = None) -> Run:
+        """A new run writing into `out` (refused if `out` holds a run, unless `force`).
+
+        Everything is built and checked (arena, placement, output path) before the folder
+        is touched, so a refused run leaves an existing one exactly as it was.
+        """
         out = Path(out)
+        runfolder.check_out(out)
         store_path = out / STORE_NAME
-        if store_path.exists():
-            if not force:
-                raise RunError(f"{out} already holds a run; use --force to overwrite it, "
-                               f"or `embevo resume {out}` to continue it")
-            for suffix in ("", "-wal", "-shm"):
-                Path(str(store_path) + suffix).unlink(missing_ok=True)
+        if store_path.exists() and not force:
+            raise RunError(f"{out} already holds a run; use --force to overwrite it, "
+                           f"or `embevo resume {out}` to continue it")
         arena = load_arena(config.world.arena, config.population.robots)
-        out.mkdir(parents=True, exist_ok=True)
-        store = Store.create(store_path, {
-            "config": config.model_dump(mode="json"),
-            "arena": arena.layout.model_dump(mode="json"),
-            "embevo": __version__,
-        })
         replicates = [new_replicate(config, b) for b in range(config.experiment.replicates)]
-        return cls(config, arena, store, new_world(config, arena), replicates, 0)
+        world = new_world(config, arena)
+        out.mkdir(parents=True, exist_ok=True)
+        lock = runfolder.FolderLock(out)
+        try:
+            if store_path.exists():
+                if not force:
+                    raise RunError(f"{out} already holds a run; use --force to overwrite it")
+                runfolder.clear(out, STORE_NAME)
+            layout = arena.layout.model_dump(mode="json")
+            runfolder.write_config(out, config, layout)
+            record = runfolder.begin_session(out, provenance or _default_provenance(config))
+            store = Store.create(store_path, {"config": config.model_dump(mode="json"),
+                                              "arena": layout, "embevo": __version__})
+        except BaseException:
+            lock.release()
+            raise
+        return cls(config, arena, store, world, replicates, 0, lock, record)
 
     @classmethod
     def resume(cls, out: Path) -> Run:
         """The run in `out`, from the generation after its last finished one."""
-        store_path = Path(out) / STORE_NAME
-        if not store_path.exists():
+        out = Path(out)
+        store_path = out / STORE_NAME
+        if not store_path.is_file():
             raise RunError(f"{out} holds no run ({STORE_NAME} is missing)")
-        store = Store(store_path)
+        lock = runfolder.FolderLock(out)
+        try:
+            store = Store.open(store_path)
+            try:
+                run = cls._rebuild(store, lock)
+            except BaseException:
+                store.close()
+                raise
+        except BaseException:
+            lock.release()
+            raise
+        return run
+
+    @classmethod
+    def _rebuild(cls, store: Store, lock: runfolder.FolderLock) -> Run:
         meta = store.meta()
-        config = parse_config(meta["config"], str(store_path))
-        arena = build_arena(meta["arena"], str(store_path), config.population.robots)
+        try:
+            config = parse_config(meta["config"], str(store.path))
+        except ConfigError as error:
+            raise RunError(f"{error} (the stored config)") from None
+        arena = build_arena(meta["arena"], str(store.path), config.population.robots)
         world = new_world(config, arena)
+        replicates = [new_replicate(config, b) for b in range(config.experiment.replicates)]
         saved = store.checkpoint()
-        if saved is None:
-            replicates = [new_replicate(config, b) for b in range(config.experiment.replicates)]
-            return cls(config, arena, store, world, replicates, 0)
-        generation, blob = saved
-        state = pickle.loads(blob)
-        world.restore(state["world"])
-        return cls(config, arena, store, world, state["replicates"], generation)
+        generation = 0
+        if saved is not None:
+            generation, blob = saved
+            try:
+                world_state, states = unpack_checkpoint(blob)
+                if len(states) != len(replicates):
+                    raise CheckpointError(f"the checkpoint has {len(states)} replicates, "
+                                          f"the config {len(replicates)}")
+                world.restore(world_state)
+                for rep, state in zip(replicates, states, strict=True):
+                    rep.restore(state)
+            except CheckpointError as error:
+                raise RunError(f"{store.path}: {error}") from None
+            except (KeyError, TypeError, ValueError) as error:
+                raise RunError(f"{store.path}: the checkpoint is damaged ({error})") from None
+        out = store.path.parent
+        if not (out / runfolder.CONFIG_NAME).exists():
+            runfolder.write_config(out, config, meta["arena"])
+        record = runfolder.begin_session(out)
+        return cls(config, arena, store, world, replicates, generation, lock, record)
 
     @property
     def out(self) -> Path:
@@ -201,74 +282,118 @@ class Run:
             if progress:
                 progress(summary)
 
-    def _configure_world(self) -> None:
+    def step(self) -> GenerationSummary:
+        """One generation: working season, mating seasons, records and checkpoint, all
+        written in one transaction."""
+        g = self.generation
+        season = self._working_season(g)
+        robots, seasons, frames, lengths = [], [], [], []
+        for b, rep in enumerate(self.replicates):
+            evaluated = [r.chromosome.copy() for r in rep.robots]
+            length, fitness = self._mating_season(g, b, rep, season)
+            lengths.append(length)
+            seasons.append(self._season_record(g, b, rep, length))
+            frames += self._frame_records(g, b, rep)
+            rep.medium.settle()
+            robots += self._robot_records(g, b, rep, season, fitness, evaluated)
+        self.generation = g + 1
+        self.store.write_generation(g, robots, seasons, frames, self._trajectories(g, season),
+                                    self._checkpoint())
+        return self._summary(g, season, lengths)
+
+    def _working_season(self, g: int) -> SeasonResult:
+        """Kill the robots that die now, configure every robot from its chromosome, and run
+        the working season in every arena."""
+        for fault in self.config.faults.dead:
+            if fault.generation == g:
+                for rep in self.replicates:
+                    rep.medium.kill(fault.robot)
         tables, enabled, levels = [], [], []
         for rep in self.replicates:
             bits = np.stack([network_genes(r.chromosome, self.layout) for r in rep.robots])
-            tables.append(compile_tables(self.spec, rep.connectivity, bits))
+            tables.append(compile_tables(self.spec, rep.connectivity, bits, rep.addresses))
             enabled.append([r.sensor_module.enabled for r in rep.robots])
             levels.append([r.motor_drive.levels if rep.medium.alive(r.robot_id) else (0, 0, 0)
                            for r in rep.robots])
         self.world.configure(np.stack(tables), np.array(enabled), np.array(levels))
+        record = self.config.record
+        watched = tuple(sorted(set(record.trajectory_replicates)))
+        recording = Recording(record.trajectory_every, watched) if watched else None
+        return self.world.working_season(self.config.season.seconds, recording)
 
-    def _kill_the_dead(self, generation: int) -> None:
-        for fault in self.config.faults.dead:
-            if fault.generation == generation and fault.robot <= self.config.population.robots:
-                for rep in self.replicates:
-                    rep.medium.kill(fault.robot)
+    def _mating_season(self, g: int, b: int, rep: Replicate,
+                       season: SeasonResult) -> tuple[float, dict[int, int]]:
+        """Replicate b's mating season on its radio: (length in s, fitness by robot id)."""
+        rep.medium.advance(self.config.season.seconds)
+        fitness = {r.robot_id: int(season.fitness[b, r.robot_id - 1]) for r in rep.robots}
+        return run_mating_season([r.evolution for r in rep.robots], rep.medium, g,
+                                 fitness), fitness
 
-    def step(self) -> GenerationSummary:
-        """One generation: working season, mating season, records, checkpoint."""
-        g, config = self.generation, self.config
-        self._kill_the_dead(g)
-        self._configure_world()
-        watched = tuple(b for b in config.record.trajectory_replicates
-                        if b < len(self.replicates))
-        record = Recording(config.record.trajectory_every, watched) if watched else None
-        season = self.world.working_season(config.season.seconds, record)
-        robot_rows, season_rows, frame_rows, lengths = [], [], [], []
-        for b, rep in enumerate(self.replicates):
-            chromosomes = [r.chromosome.copy() for r in rep.robots]
-            rep.medium.advance(config.season.seconds)
-            fitness = {r.robot_id: int(season.fitness[b, r.robot_id - 1]) for r in rep.robots}
-            length = run_mating_season([r.evolution for r in rep.robots], rep.medium, g, fitness)
-            lengths.append(length)
-            stats = rep.medium.stats
-            season_rows.append(SeasonRecord(b, g, length, stats.sent, stats.collided,
-                                            stats.lost, stats.damaged))
-            for idx, heard in enumerate(rep.listener.drain()):
-                frame = heard.frame
-                frame_rows.append(FrameRecord(
-                    b, g, idx, heard.time, -1 if frame is None else frame.source,
-                    "?" if frame is None else frame.kind.name, heard.damaged, heard.data))
-            rep.medium.settle()
-            for robot, evaluated in zip(rep.robots, chromosomes, strict=True):
-                control = robot.evolution
-                alive = rep.medium.alive(robot.robot_id)
-                outcome = control.outcomes[-1] if alive and control.outcomes else None
-                robot_rows.append(RobotRecord(
-                    b, g, robot.robot_id, fitness[robot.robot_id],
-                    outcome.score if outcome else float(control.score),
-                    outcome.role if outcome else "dead",
-                    outcome.partner if outcome else None,
-                    pack_bits(evaluated), pack_bits(control.marked),
-                    int(season.collisions[b, robot.robot_id - 1]),
-                    float(season.distance[b, robot.robot_id - 1])))
-                control.outcomes.clear()
-                robot.reconfigure()
-        trajectories = []
-        if season.trajectory is not None:
-            t = season.trajectory
-            for k, b in enumerate(t.arenas):
-                trajectories.append((b, g, t.every, arrays_to_bytes(
-                    pose=t.pose[k], command=t.command[k], touching=t.touching[k])))
-        self.generation = g + 1
-        state = {"world": self.world.state(), "replicates": self.replicates}
-        self.store.write_generation(g, robot_rows, season_rows, frame_rows, trajectories,
-                                    pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL))
-        return GenerationSummary(g, float(season.fitness.mean()),
-                                 float(season.fitness.max(axis=1).mean()),
-                                 float(np.mean(lengths)))
+    @staticmethod
+    def _season_record(g: int, b: int, rep: Replicate, length: float) -> SeasonRecord:
+        stats = rep.medium.stats
+        return SeasonRecord(b, g, length, stats.sent, stats.collided, stats.lost,
+                            stats.damaged)
 
-    def close(self) -> None:
-        self.store.close()
+    @staticmethod
+    def _frame_records(g: int, b: int, rep: Replicate) -> list[FrameRecord]:
+        """Every frame the monitor heard in this mating season, in order."""
+        rows = []
+        for idx, heard in enumerate(rep.listener.drain()):
+            frame = heard.frame
+            rows.append(FrameRecord(b, g, idx, heard.time,
+                                    -1 if frame is None else frame.source,
+                                    "?" if frame is None else frame.kind.name,
+                                    heard.damaged, heard.data))
+        return rows
+
+    def _robot_records(self, g: int, b: int, rep: Replicate, season: SeasonResult,
+                       fitness: dict[int, int],
+                       evaluated: list[np.ndarray]) -> list[RobotRecord]:
+        """Each robot's row (what it did, what it became), then its reconfiguration."""
+        rows = []
+        for robot, chromosome in zip(rep.robots, evaluated, strict=True):
+            control = robot.evolution
+            alive = rep.medium.alive(robot.robot_id)
+            outcome = control.outcomes[-1] if alive and control.outcomes else None
+            i = robot.robot_id - 1
+            rows.append(RobotRecord(
+                b, g, robot.robot_id, fitness[robot.robot_id],
+                outcome.score if outcome else float(control.score),
+                outcome.role if outcome else "dead",
+                outcome.partner if outcome else None,
+                pack_bits(chromosome), pack_bits(control.marked),
+                int(season.collisions[b, i]), float(season.distance[b, i])))
+            control.outcomes.clear()
+            robot.reconfigure()
+        return rows
+
+    @staticmethod
+    def _trajectories(g: int, season: SeasonResult) -> list[tuple[int, int, int, bytes]]:
+        t = season.trajectory
+        if t is None:
+            return []
+        return [(b, g, t.every, arrays_to_bytes(pose=t.pose[k], command=t.command[k],
+                                                touching=t.touching[k]))
+                for k, b in enumerate(t.arenas)]
+
+    def _checkpoint(self) -> bytes:
+        return pack_checkpoint(self.world.state(), [rep.state() for rep in self.replicates])
+
+    def _summary(self, g: int, season: SeasonResult, lengths: list[float]) -> GenerationSummary:
+        alive = np.array([[rep.medium.alive(r.robot_id) for r in rep.robots]
+                          for rep in self.replicates])
+        fitness = np.where(alive, season.fitness, np.nan)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            average = float(np.nanmean(np.nanmean(fitness, axis=1)))
+            best = float(np.nanmean(np.nanmax(fitness, axis=1)))
+        return GenerationSummary(g, average, best, float(np.mean(lengths)))
+
+    def close(self, outcome: str = "finished") -> None:
+        """Close the store, note how this session ended in `run.json`, unlock."""
+        try:
+            self.store.close()
+            runfolder.end_session(self.out, self._provenance, outcome, self.generation)
+        finally:
+            self._lock.release()

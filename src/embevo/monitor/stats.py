@@ -1,7 +1,12 @@
-"""Statistics over the replicates of an experiment, for the report and the figures."""
+"""Statistics over the replicates of an experiment, for the report and the figures.
+
+Only live robots count: a dead robot's supervisor scores nobody, so a generation whose
+robots are all dead has no average (NaN) and never reaches a threshold.
+"""
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -20,12 +25,15 @@ class ReplicateCurves:
     best: np.ndarray
 
 
+def population_curves(fitness: np.ndarray) -> ReplicateCurves:
+    """Average and best of a (generations, robots) fitness array with NaN for the dead."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return ReplicateCurves(np.nanmean(fitness, axis=1), np.nanmax(fitness, axis=1))
+
+
 def curves(store: Store) -> list[ReplicateCurves]:
-    out = []
-    for b in store.replicates():
-        fitness = store.fitness(b).astype(float)
-        out.append(ReplicateCurves(fitness.mean(axis=1), fitness.max(axis=1)))
-    return out
+    return [population_curves(store.fitness(b)) for b in store.replicates()]
 
 
 def first_reaching(average: np.ndarray, threshold: float) -> int | None:
@@ -40,7 +48,11 @@ def best_drops(best: np.ndarray, drop: float = DROP) -> int:
 
 
 def median_iqr(values: list[float]) -> tuple[float, float, float]:
-    q1, median, q3 = np.percentile(values, [25, 50, 75])
+    """(median, first quartile, third quartile) of the finite values (NaN if none)."""
+    finite = [v for v in values if np.isfinite(v)]
+    if not finite:
+        return float("nan"), float("nan"), float("nan")
+    q1, median, q3 = np.percentile(finite, [25, 50, 75])
     return float(median), float(q1), float(q3)
 
 

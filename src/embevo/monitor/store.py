@@ -4,14 +4,22 @@ One transaction per generation holds that generation's robot rows, every radio f
 of its mating season, its recorded trajectories and the checkpoint to resume after it,
 so a run killed at any moment has a consistent record up to its last finished
 generation, and resuming it writes exactly what an uninterrupted run would have.
+
+A store is created whole or not at all (schema and meta are written under a temporary
+name, then renamed). Readers open it read-only (`mode=ro`): they create nothing and
+switch nothing, so a run folder on a read-only disk can be reported and plotted. A
+writer leaves the file in rollback-journal mode when it closes, which is what lets such
+readers open it. Whatever SQLite says of a damaged file becomes a one-line `StoreError`.
 """
 
 from __future__ import annotations
 
+import contextlib
 import io
 import json
+import os
 import sqlite3
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import astuple, dataclass
 from pathlib import Path
 
@@ -39,7 +47,15 @@ CREATE TABLE IF NOT EXISTS checkpoint (
     id INTEGER PRIMARY KEY CHECK (id = 1), generation INTEGER, state BLOB);
 """
 
+SCHEMA_TABLES = ("meta", "robots", "seasons", "frames", "trajectories", "checkpoint")
+ROBOT_MEASURES = ("fitness", "score", "collisions", "distance")
 STORE_NAME = "records.sqlite"
+META_KEYS = ("config", "arena", "embevo")
+"""What every store's meta holds."""
+
+
+class StoreError(RuntimeError):
+    """A store that cannot be read or written; the message is one line."""
 
 
 @dataclass(frozen=True)
@@ -97,33 +113,119 @@ def arrays_to_bytes(**arrays: np.ndarray) -> bytes:
 
 
 def bytes_to_arrays(data: bytes) -> dict[str, np.ndarray]:
-    with np.load(io.BytesIO(data)) as npz:
+    with np.load(io.BytesIO(data), allow_pickle=False) as npz:
         return {name: npz[name] for name in npz.files}
 
 
-class Store:
-    """An experiment's SQLite record."""
+def _ro_uri(path: Path, immutable: bool = False) -> str:
+    return f"{path.resolve().as_uri()}?mode=ro{'&immutable=1' if immutable else ''}"
 
-    def __init__(self, path: Path) -> None:
-        self.path = Path(path)
-        self._db = sqlite3.connect(self.path)
-        self._db.execute("PRAGMA journal_mode=WAL")
-        self._db.execute("PRAGMA synchronous=NORMAL")
-        self._db.executescript(SCHEMA)
+
+class Store:
+    """An experiment's SQLite record; open it with `create`, `open` or `open_readonly`."""
+
+    def __init__(self, path: Path, db: sqlite3.Connection, readonly: bool) -> None:
+        self.path, self._db, self.readonly = Path(path), db, readonly
+
+    @contextlib.contextmanager
+    def _guard(self, doing: str) -> Iterator[None]:
+        try:
+            yield
+        except sqlite3.DatabaseError as error:
+            raise StoreError(f"{self.path}: cannot {doing}: {error}") from None
 
     @classmethod
     def create(cls, path: Path, meta: dict[str, object]) -> Store:
-        store = cls(path)
-        with store._db:
-            store._db.executemany("INSERT OR REPLACE INTO meta VALUES (?, ?)",
-                                  [(k, json.dumps(v)) for k, v in meta.items()])
+        """A new store at `path` holding `meta`; made under a temporary name and renamed,
+        so a kill leaves either no store or a whole one."""
+        path = Path(path)
+        partial = path.with_name(path.name + ".partial")
+        partial.unlink(missing_ok=True)
+        try:
+            db = sqlite3.connect(partial)
+            with db:
+                db.executescript(SCHEMA)
+                db.executemany("INSERT INTO meta VALUES (?, ?)",
+                               [(k, json.dumps(v)) for k, v in meta.items()])
+            db.close()
+            os.replace(partial, path)
+        except sqlite3.DatabaseError as error:
+            partial.unlink(missing_ok=True)
+            raise StoreError(f"{path}: cannot create the store: {error}") from None
+        return cls.open(path)
+
+    @classmethod
+    def open(cls, path: Path) -> Store:
+        """The store at `path`, for writing (WAL)."""
+        path = Path(path)
+        if not path.is_file():
+            raise StoreError(f"{path.parent} holds no run ({path.name} is missing)")
+        try:
+            db = sqlite3.connect(path)
+        except sqlite3.DatabaseError as error:
+            raise StoreError(f"{path}: not a readable embevo store: {error}") from None
+        store = cls(path, db, readonly=False)
+        store._check()
+        with store._guard("open it for writing"):
+            db.execute("PRAGMA journal_mode=WAL")
+            db.execute("PRAGMA synchronous=NORMAL")
         return store
 
+    @classmethod
+    def open_readonly(cls, path: Path) -> Store:
+        """The store at `path`, read-only: nothing is created, changed or switched."""
+        path = Path(path)
+        if not path.is_file():
+            raise StoreError(f"{path.parent} holds no run ({path.name} is missing)")
+        try:
+            db = sqlite3.connect(_ro_uri(path), uri=True)
+            db.execute("SELECT count(*) FROM sqlite_master").fetchone()
+        except sqlite3.OperationalError:
+            if Path(str(path) + "-wal").exists():
+                raise StoreError(f"{path}: cannot be opened read-only while its WAL cannot "
+                                 "be shared (open it where it can be written)") from None
+            # a WAL-mode file with no WAL beside it, where no -shm can be made: nobody is
+            # writing it, so it can be read as the immutable file it is
+            db = sqlite3.connect(_ro_uri(path, immutable=True), uri=True)
+        except sqlite3.DatabaseError as error:
+            raise StoreError(f"{path}: not a readable embevo store: {error}") from None
+        store = cls(path, db, readonly=True)
+        store._check()
+        return store
+
+    def _check(self) -> None:
+        with self._guard("read its meta"):
+            tables = {name for (name,) in self._db.execute(
+                "SELECT name FROM sqlite_master WHERE type = 'table'")}
+            if "meta" not in tables:
+                self._db.close()
+                raise StoreError(f"{self.path}: holds no run (no meta: not an embevo store, "
+                                 "or its creation was interrupted); start anew with --force")
+            missing = set(SCHEMA_TABLES) - tables
+            if missing:
+                self._db.close()
+                raise StoreError(f"{self.path}: not an embevo store (tables missing: "
+                                 f"{', '.join(sorted(missing))})")
+        meta = self.meta()
+        absent = [k for k in META_KEYS if k not in meta]
+        if absent:
+            self._db.close()
+            raise StoreError(f"{self.path}: holds no run (meta lacks {', '.join(absent)})")
+
     def close(self) -> None:
+        """Close; a writer first leaves the file in rollback-journal mode (see module)."""
+        if not self.readonly:
+            with contextlib.suppress(sqlite3.DatabaseError):
+                self._db.execute("PRAGMA journal_mode=DELETE")
         self._db.close()
 
     def meta(self) -> dict[str, object]:
-        return {k: json.loads(v) for k, v in self._db.execute("SELECT key, value FROM meta")}
+        with self._guard("read its meta"):
+            rows = self._db.execute("SELECT key, value FROM meta").fetchall()
+        try:
+            return {k: json.loads(v) for k, v in rows}
+        except (TypeError, ValueError, RecursionError):
+            raise StoreError(f"{self.path}: its meta is damaged (not JSON)") from None
 
     def write_generation(
         self,
@@ -135,7 +237,7 @@ class Store:
         checkpoint: bytes,
     ) -> None:
         """Everything about `generation`, and the state to resume after it, atomically."""
-        with self._db:
+        with self._guard(f"write generation {generation + 1}"), self._db:
             self._db.executemany("INSERT INTO robots VALUES (?,?,?,?,?,?,?,?,?,?,?)",
                                  (astuple(r) for r in robots))
             self._db.executemany("INSERT INTO seasons VALUES (?,?,?,?,?,?,?)",
@@ -148,47 +250,66 @@ class Store:
 
     def checkpoint(self) -> tuple[int, bytes] | None:
         """(next generation, state) of the last finished generation, or None."""
-        row = self._db.execute("SELECT generation, state FROM checkpoint").fetchone()
+        with self._guard("read its checkpoint"):
+            row = self._db.execute("SELECT generation, state FROM checkpoint").fetchone()
         return None if row is None else (int(row[0]), bytes(row[1]))
 
     def generations_done(self) -> int:
-        row = self._db.execute("SELECT generation FROM checkpoint").fetchone()
+        with self._guard("read its checkpoint"):
+            row = self._db.execute("SELECT generation FROM checkpoint").fetchone()
         return 0 if row is None else int(row[0])
 
+    def query(self, sql: str, args: Sequence[object] = ()) -> list[tuple]:
+        """Rows of a read query, with damage reported as a `StoreError`."""
+        with self._guard("read its records"):
+            return self._db.execute(sql, args).fetchall()
+
     def replicates(self) -> list[int]:
-        return [r for (r,) in self._db.execute(
+        return [r for (r,) in self.query(
             "SELECT DISTINCT replicate FROM robots ORDER BY replicate")]
 
-    def fitness(self, replicate: int) -> np.ndarray:
-        """(generations, robots) fitness of one replicate."""
-        rows = self._db.execute(
-            "SELECT generation, robot, fitness FROM robots WHERE replicate = ? "
-            "ORDER BY generation, robot", (replicate,)).fetchall()
+    def per_robot(self, replicate: int, column: str) -> np.ndarray:
+        """(generations, robots) of one robots-table column of one replicate, as float,
+        NaN where the robot was dead: a dead robot's supervisor scores nobody."""
+        if column not in ROBOT_MEASURES:
+            raise ValueError(f"unknown measure {column!r}; allowed: {', '.join(ROBOT_MEASURES)}")
+        rows = self.query(f"SELECT generation, robot, role, {column} FROM robots "
+                          "WHERE replicate = ? ORDER BY generation, robot", (replicate,))
         if not rows:
-            return np.zeros((0, 0), dtype=np.int64)
-        generations = max(r[0] for r in rows) + 1
-        robots = max(r[1] for r in rows)
-        out = np.zeros((generations, robots), dtype=np.int64)
-        for g, robot, fitness in rows:
-            out[g, robot - 1] = fitness
+            return np.zeros((0, 0))
+        out = np.full((max(r[0] for r in rows) + 1, max(r[1] for r in rows)), np.nan)
+        for g, robot, role, value in rows:
+            if role != "dead":
+                out[g, robot - 1] = value
         return out
 
+    def fitness(self, replicate: int) -> np.ndarray:
+        """(generations, robots) fitness of one replicate, NaN for dead robots."""
+        return self.per_robot(replicate, "fitness")
+
     def robot_rows(self, replicate: int | None = None) -> list[tuple]:
-        query = "SELECT * FROM robots"
-        args: Sequence[object] = ()
-        if replicate is not None:
-            query, args = query + " WHERE replicate = ?", (replicate,)
-        return self._db.execute(query + " ORDER BY replicate, generation, robot",
-                                args).fetchall()
+        return self._rows("robots", "replicate, generation, robot", replicate)
 
     def frame_rows(self, replicate: int | None = None) -> list[tuple]:
-        query = "SELECT * FROM frames"
-        args: Sequence[object] = ()
-        if replicate is not None:
-            query, args = query + " WHERE replicate = ?", (replicate,)
-        return self._db.execute(query + " ORDER BY replicate, generation, idx", args).fetchall()
+        return self._rows("frames", "replicate, generation, idx", replicate)
+
+    def season_rows(self, replicate: int | None = None) -> list[tuple]:
+        return self._rows("seasons", "replicate, generation", replicate)
+
+    def trajectory_rows(self, replicate: int | None = None) -> list[tuple]:
+        return self._rows("trajectories", "replicate, generation", replicate)
+
+    def _rows(self, table: str, order: str, replicate: int | None) -> list[tuple]:
+        where, args = ("", ()) if replicate is None else (" WHERE replicate = ?", (replicate,))
+        return self.query(f"SELECT * FROM {table}{where} ORDER BY {order}", args)
 
     def trajectory(self, replicate: int, generation: int) -> tuple[int, dict] | None:
-        row = self._db.execute("SELECT every, data FROM trajectories WHERE replicate = ? "
-                               "AND generation = ?", (replicate, generation)).fetchone()
-        return None if row is None else (int(row[0]), bytes_to_arrays(bytes(row[1])))
+        rows = self.query("SELECT every, data FROM trajectories WHERE replicate = ? "
+                          "AND generation = ?", (replicate, generation))
+        if not rows:
+            return None
+        try:
+            return int(rows[0][0]), bytes_to_arrays(bytes(rows[0][1]))
+        except (OSError, ValueError, EOFError):
+            raise StoreError(f"{self.path}: the trajectory of replicate {replicate}, "
+                             f"generation {generation + 1} is damaged") from None

@@ -35,6 +35,10 @@ class FrameType(IntEnum):
 
 ROLES = ("survive", "mate", "copy", "keep")
 NO_PARTNER = 0
+MAX_PAYLOAD = 0xFFFF
+"""Largest payload a frame's 2-byte length field can give (bytes)."""
+MAX_CHROMOSOME_BITS = 0xFFFF
+"""Largest chromosome a mating call's 2-byte bit count can give."""
 
 
 @dataclass(frozen=True)
@@ -203,3 +207,29 @@ def airtime(data: bytes | int, bit_rate: float = 1200.0, bits_per_byte: int = 10
     """Seconds a frame of `data` (or of that many bytes) takes on air."""
     size = data if isinstance(data, int) else len(data)
     return size * bits_per_byte / bit_rate
+
+
+def frame_size(kind: FrameType, chromosome_bits: int = 0) -> int:
+    """Bytes on air of a frame of `kind` (a mating call carrying `chromosome_bits`)."""
+    payload = {FrameType.STOP: _GEN.size, FrameType.START: _GEN.size,
+               FrameType.EXPERIMENT_START: _GEN.size, FrameType.EXPERIMENT_STOP: 0,
+               FrameType.DONE: _DONE.size,
+               FrameType.MATING_CALL: _CALL.size + 2 + (chromosome_bits + 7) // 8}[kind]
+    return OVERHEAD + payload
+
+
+@dataclass(frozen=True)
+class Channel:
+    """The radio link's speed, the one place it is set: bits a second, and bits on air
+    per byte (8 data bits plus start and stop bits). Section 3: 1.2 kbit/s."""
+
+    bit_rate: float = 1200.0
+    bits_per_byte: int = 10
+
+    def __post_init__(self) -> None:
+        if not (self.bit_rate > 0 and self.bit_rate < float("inf")) or self.bits_per_byte < 1:
+            raise ValueError("radio bit_rate must be positive and finite, bits_per_byte >= 1")
+
+    def airtime(self, data: bytes | int) -> float:
+        """Seconds a frame of `data` (or of that many bytes) takes on this link."""
+        return airtime(data, self.bit_rate, self.bits_per_byte)

@@ -1,7 +1,7 @@
 """A simulated shared radio medium with its own clock (section 3: 418 MHz AM, 1.2 kbit/s).
 
-Every node hears every other node. A frame occupies the channel for its airtime at
-`bit_rate` bits/s and `bits_per_byte` bits a byte (start and stop bits). Overlapping
+Every node hears every other node. A frame occupies the channel for its airtime on the
+link's `Channel` (bit rate, bits a byte with start and stop bits). Overlapping
 transmissions collide and are lost to every receiver, so a node never receives while it
 transmits (half-duplex follows: what it would hear overlaps its own frame). Each
 reception is independently lost with probability `loss`, damaged with probability
@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from embevo.radio.frames import airtime
+from embevo.radio.frames import Channel
 from embevo.radio.transport import Node
 
 
@@ -27,8 +27,7 @@ from embevo.radio.transport import Node
 class MediumConfig:
     """How the simulated radio behaves; rates are per frame and receiver."""
 
-    bit_rate: float = 1200.0
-    bits_per_byte: int = 10
+    channel: Channel = Channel()
     loss: float = 0.0
     corruption: float = 0.0
     duplication: float = 0.0
@@ -39,8 +38,6 @@ class MediumConfig:
             value = getattr(self, name)
             if not 0.0 <= value <= 1.0:
                 raise ValueError(f"radio {name} must be within 0..1, got {value}")
-        if self.bit_rate <= 0 or self.bits_per_byte < 1:
-            raise ValueError("radio bit_rate and bits_per_byte must be positive")
 
 
 @dataclass
@@ -112,11 +109,26 @@ class SimMedium:
 
     def settle(self) -> None:
         """Drop what a finished season leaves behind: stale timers, the transmission log
-        and the counters (the monitor has heard it all). Leaves a medium that pickles."""
+        and the counters (the monitor has heard it all)."""
         self._events.clear()
         self._timers.clear()
         self._on_air.clear()
         self.stats = MediumStats()
+
+    def state(self) -> dict:
+        """The medium between seasons as plain data: clock, random stream, the dead and
+        when each radio is free again (nothing is on air or scheduled after `settle`)."""
+        if self._events or self._pending:
+            raise RuntimeError("medium state asked for while frames are on air")
+        return {"clock": self.clock, "rng": self.rng.bit_generator.state,
+                "dead": sorted(self._dead.items()), "busy": sorted(self._busy_until.items())}
+
+    def restore(self, state: dict) -> None:
+        """Take back what `state()` gave."""
+        self.clock = float(state["clock"])
+        self.rng.bit_generator.state = state["rng"]
+        self._dead = {int(k): float(v) for k, v in state["dead"]}
+        self._busy_until = {int(k): float(v) for k, v in state["busy"]}
 
     def port(self, node_id: int) -> SimPort:
         return SimPort(self, node_id)
@@ -141,7 +153,7 @@ class SimMedium:
         if not self.alive(sender):
             return
         start = max(self.clock, self._busy_until.get(sender, self.clock))
-        end = start + airtime(data, self.config.bit_rate, self.config.bits_per_byte)
+        end = start + self.config.channel.airtime(data)
         self._busy_until[sender] = end
         self._pending += 1
         self.schedule(start, lambda: self._begin(Transmission(sender, data, start, end)))

@@ -28,17 +28,18 @@ import numpy as np
 from embevo.operators import crossover, mutate
 from embevo.radio.frames import (
     NO_PARTNER,
-    OVERHEAD,
     Body,
+    Channel,
     Done,
     Frame,
     FrameError,
+    FrameType,
     MatingCall,
     Start,
     Stop,
-    airtime,
     decode,
     encode,
+    frame_size,
 )
 from embevo.radio.transport import Transport
 from embevo.seeding import generator
@@ -63,28 +64,27 @@ class MatingRules:
     evolvable: np.ndarray
     back_mutation: bool = False
     shared_seed: int = 0
-    bit_rate: float = 1200.0
-    bits_per_byte: int = 10
+    channel: Channel = Channel()
     turnaround: float = 0.02
     margin: float = 0.1
     backup_delay: float = 1.0
 
-    def _airtime(self, payload: int) -> float:
-        return airtime(OVERHEAD + payload, self.bit_rate, self.bits_per_byte)
+    def _slot(self, kind: FrameType) -> float:
+        size = frame_size(kind, len(self.evolvable))
+        return self.turnaround + self.channel.airtime(size) + self.margin
 
     @property
     def call_timeout(self) -> float:
         """How long a slot of the call round is waited for."""
-        chromosome = 2 + (len(self.evolvable) + 7) // 8
-        return self.turnaround + self._airtime(17 + chromosome) + self.margin
+        return self._slot(FrameType.MATING_CALL)
 
     @property
     def done_timeout(self) -> float:
-        return self.turnaround + self._airtime(6) + self.margin
+        return self._slot(FrameType.DONE)
 
     @property
     def start_timeout(self) -> float:
-        return self.turnaround + self._airtime(4) + self.margin
+        return self._slot(FrameType.START)
 
     def longest_season(self) -> float:
         """An upper bound on a mating season's length, every slot timing out."""
@@ -134,6 +134,39 @@ class EvolutionaryControl:
         self.fitness, self.score = 0, 0.0
         self._new_season()
         self._seq = 0
+
+    # -- checkpoints -----------------------------------------------------------------
+
+    def state(self) -> dict:
+        """What this robot carries from one generation to the next, as plain data (its
+        mating-season bookkeeping is empty between seasons)."""
+        if self.phase != Phase.WORKING:
+            raise RuntimeError(f"robot {self.node_id}: state asked for during a mating season")
+        return {"chromosome": self.chromosome.copy(),
+                "marked": None if self.marked is None else self.marked.copy(),
+                "history": list(self.history), "generation": self.generation,
+                "fitness": self.fitness, "score": self.score, "seq": self._seq,
+                "known_alive": sorted(self.known_alive),
+                "counters": [self.counters.damaged, self.counters.duplicates],
+                "rng": self.rng.bit_generator.state}
+
+    def restore(self, state: dict) -> None:
+        """Take back what `state()` gave; a chromosome or mask of another length is refused."""
+        chromosome = np.array(state["chromosome"], dtype=np.uint8)
+        marked = None if state["marked"] is None else np.array(state["marked"], dtype=bool)
+        if chromosome.shape != self.chromosome.shape or not np.all(chromosome <= 1):
+            raise ValueError(f"robot {self.node_id}: a saved chromosome of shape "
+                             f"{chromosome.shape}, expected {self.chromosome.shape} bits")
+        if (marked is None) != (self.marked is None) or (
+                marked is not None and marked.shape != chromosome.shape):
+            raise ValueError(f"robot {self.node_id}: the saved back-mutation mask does not fit")
+        self.chromosome, self.marked = chromosome, marked
+        self.history = [int(f) for f in state["history"]]
+        self.generation, self.fitness = int(state["generation"]), int(state["fitness"])
+        self.score, self._seq = float(state["score"]), int(state["seq"])
+        self.known_alive = {int(i) for i in state["known_alive"]}
+        self.counters = RadioCounters(*(int(c) for c in state["counters"]))
+        self.rng.bit_generator.state = state["rng"]
 
     # -- the working season ends -----------------------------------------------------
 
@@ -346,5 +379,4 @@ class EvolutionaryControl:
         self.transport.send(encode(Frame(self.node_id, self._seq, body)))
 
     def _airtime_of(self, body: Body) -> float:
-        return airtime(len(encode(Frame(self.node_id, 0, body))), self.rules.bit_rate,
-                       self.rules.bits_per_byte)
+        return self.rules.channel.airtime(encode(Frame(self.node_id, 0, body)))

@@ -10,14 +10,26 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import cached_property
+from importlib.resources.abc import Traversable
 from pathlib import Path
+from typing import Annotated
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import (
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    ValidationError,
+    model_validator,
+)
 
 from embevo.tomlfiles import read_named_toml, shipped_files
 
-ARENA_DIR = Path(__file__).resolve().parents[3] / "arenas"
+MAX_SIDE = 100.0
+"""Largest arena side (m): 1,600 grid cells a side; the chapter's arena is 2.5 m."""
+MAX_OBSTACLES = 1000
+"""Most walls + boxes + cylinders an arena may have (building its grid stays fast)."""
 
 
 class ArenaError(ValueError):
@@ -25,21 +37,35 @@ class ArenaError(ValueError):
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True, allow_inf_nan=False)
+
+
+def _list_to_tuple(value: object) -> object:
+    return tuple(value) if isinstance(value, list) else value
+
+
+Point = Annotated[tuple[float, float], BeforeValidator(_list_to_tuple)]
+"""A point (x, y) in m; TOML and JSON give it as a list of two numbers."""
 
 
 class Wall(_Strict):
     """A thin wall from `start` to `end` (m)."""
 
-    start: tuple[float, float]
-    end: tuple[float, float]
+    start: Point
+    end: Point
+
+    @model_validator(mode="after")
+    def _has_length(self) -> Wall:
+        if self.start == self.end:
+            raise ValueError("a wall must have length (start and end differ)")
+        return self
 
 
 class Box(_Strict):
     """An axis-aligned box: centre and size (m), optionally rotated by `angle` degrees."""
 
-    centre: tuple[float, float]
-    size: tuple[float, float]
+    centre: Point
+    size: Point
     angle: float = 0.0
 
     @model_validator(mode="after")
@@ -52,20 +78,28 @@ class Box(_Strict):
 class Cylinder(_Strict):
     """A round obstacle: centre (m) and radius (m)."""
 
-    centre: tuple[float, float]
+    centre: Point
     radius: float = Field(gt=0)
 
 
 class Layout(_Strict):
-    name: str
-    width: float = Field(default=2.5, gt=0)
-    height: float = Field(default=2.5, gt=0)
+    name: Annotated[str, Field(max_length=200)]
+    width: float = Field(default=2.5, gt=0, le=MAX_SIDE)
+    height: float = Field(default=2.5, gt=0, le=MAX_SIDE)
     walls: list[Wall] = []
     boxes: list[Box] = []
     cylinders: list[Cylinder] = []
 
+    @model_validator(mode="after")
+    def _not_too_many(self) -> Layout:
+        count = len(self.walls) + len(self.boxes) + len(self.cylinders)
+        if count > MAX_OBSTACLES:
+            raise ValueError(f"{count} obstacles; an arena may have at most {MAX_OBSTACLES} "
+                             "walls, boxes and cylinders in all")
+        return self
 
-def _box_corners(box: Box) -> np.ndarray:
+
+def box_corners(box: Box) -> np.ndarray:
     w, h = box.size[0] / 2, box.size[1] / 2
     c, s = math.cos(math.radians(box.angle)), math.sin(math.radians(box.angle))
     local = np.array([[-w, -h], [w, -h], [w, h], [-w, h]])
@@ -99,7 +133,7 @@ class Arena:
         rows = [(0, 0, w, 0), (w, 0, w, h), (w, h, 0, h), (0, h, 0, 0)]
         rows += [(*wall.start, *wall.end) for wall in self.layout.walls]
         for box in self.layout.boxes:
-            corners = _box_corners(box)
+            corners = box_corners(box)
             rows += [(*corners[i], *corners[(i + 1) % 4]) for i in range(4)]
         return np.array(rows, dtype=np.float64).reshape(-1, 4)
 
@@ -115,27 +149,33 @@ class Arena:
         edges = np.hypot(inner[:, 2] - inner[:, 0], inner[:, 3] - inner[:, 1]).sum()
         return float(edges + (2 * np.pi * self.discs[:, 2]).sum())
 
+    @cached_property
+    def _boxes(self) -> np.ndarray:
+        """Every box as centre x, y, cos, sin, half width, half height: (K, 6)."""
+        rows = [(*b.centre, math.cos(math.radians(b.angle)), math.sin(math.radians(b.angle)),
+                 b.size[0] / 2, b.size[1] / 2) for b in self.layout.boxes]
+        return np.array(rows, dtype=np.float64).reshape(-1, 6)
+
     def clearance(self, x: float, y: float) -> float:
         """Distance from point (x, y) to the nearest wall or obstacle edge."""
-        from embevo.world.geometry import segment_distance
+        from embevo.world.geometry import distances_to_segments
 
-        best = min(segment_distance(x, y, *s) for s in self.segments)
-        for cx, cy, r in self.discs:
-            best = min(best, math.hypot(x - cx, y - cy) - r)
+        best = float(distances_to_segments(np.array([x]), np.array([y]), self.segments).min())
+        if len(self.discs):
+            cx, cy, r = self.discs.T
+            best = min(best, float((np.hypot(x - cx, y - cy) - r).min()))
         return best
 
     def inside_obstacle(self, x: float, y: float) -> bool:
         """Whether (x, y) lies inside a box or cylinder."""
-        for cx, cy, r in self.discs:
-            if math.hypot(x - cx, y - cy) < r:
+        if len(self.discs):
+            cx, cy, r = self.discs.T
+            if bool((np.hypot(x - cx, y - cy) < r).any()):
                 return True
-        for box in self.layout.boxes:
-            c, s = math.cos(math.radians(box.angle)), math.sin(math.radians(box.angle))
-            dx, dy = x - box.centre[0], y - box.centre[1]
-            lx, ly = c * dx + s * dy, -s * dx + c * dy
-            if abs(lx) < box.size[0] / 2 and abs(ly) < box.size[1] / 2:
-                return True
-        return False
+        bx, by, c, s, hw, hh = self._boxes.T
+        dx, dy = x - bx, y - by
+        lx, ly = c * dx + s * dy, -s * dx + c * dy
+        return bool(((np.abs(lx) < hw) & (np.abs(ly) < hh)).any())
 
 
 def _check_inside(layout: Layout, source: str) -> None:
@@ -150,7 +190,7 @@ def _check_inside(layout: Layout, source: str) -> None:
                 raise ArenaError(f"{source}: walls[{i}].{end} {getattr(wall, end)} is outside "
                                  f"the {w} x {h} m arena")
     for i, box in enumerate(layout.boxes):
-        for corner in _box_corners(box):
+        for corner in box_corners(box):
             if not inside(tuple(corner)):
                 raise ArenaError(f"{source}: boxes[{i}] reaches outside the {w} x {h} m arena")
     for i, cyl in enumerate(layout.cylinders):
@@ -166,7 +206,12 @@ def build_arena(data: dict, source: str = "<memory>", robots: int = 6) -> Arena:
     except ValidationError as error:
         first = error.errors()[0]
         where = ".".join(str(p) for p in first["loc"]) or "(file)"
-        raise ArenaError(f"{source}: {where}: {first['msg']}") from None
+        message = first["msg"].removeprefix("Value error, ")
+        if first["type"] == "extra_forbidden":
+            message = "unknown key"
+        raise ArenaError(f"{source}: {where}: {message}") from None
+    except RecursionError:
+        raise ArenaError(f"{source}: nested too deeply") from None
     _check_inside(layout, source)
     arena = Arena(layout, source)
     from embevo.world.placement import NoRoomError, start_poses
@@ -178,12 +223,12 @@ def build_arena(data: dict, source: str = "<memory>", robots: int = 6) -> Arena:
     return arena
 
 
-def arena_files() -> dict[str, Path]:
-    """The arena layouts shipped in `arenas/`, by name."""
-    return shipped_files(ARENA_DIR)
+def arena_files() -> dict[str, Traversable]:
+    """The arena layouts shipped in the package (`embevo/arenas/`), by name."""
+    return shipped_files("arenas")
 
 
 def load_arena(name_or_path: str | Path, robots: int = 6) -> Arena:
-    """The arena called `name_or_path` in `arenas/`, or the TOML file at that path."""
+    """The shipped arena called `name_or_path`, or the TOML file at that path."""
     data, path = read_named_toml(name_or_path, arena_files(), "arena", "shipped", ArenaError)
     return build_arena(data, str(path), robots)

@@ -25,6 +25,7 @@ from embevo.world.recording import Recording, Trajectory, buffers
 from embevo.world.rescue import BACK_OFF_SECONDS
 from embevo.world.season import (
     COLLISIONS,
+    HELD_AND_RESCUE,
     STATUS_FIELDS,
     run_season,
     run_season_serial,
@@ -124,7 +125,7 @@ class BatchWorld:
         stopped for the mating season); the bodies stay where they stopped.
         """
         steps = int(round(seconds / self.step_seconds))
-        self.status[..., :6] = 0
+        self.status[..., HELD_AND_RESCUE] = 0
         self.status[..., COLLISIONS] = 0
         score = new_state(self.arenas * self.robots, self._params).reshape(
             self.arenas, self.robots, -1)
@@ -168,7 +169,11 @@ class BatchWorld:
                 "clock": self.clock.copy()}
 
     def restore(self, state: dict[str, np.ndarray]) -> None:
-        """Put the bodies back as `state()` saw them."""
+        """Put the bodies back as `state()` saw them; arrays of another shape are refused."""
+        for name, now in (("pose", self.pose), ("status", self.status), ("clock", self.clock)):
+            if np.shape(state[name]) != now.shape:
+                raise ValueError(f"world {name} of shape {np.shape(state[name])}, "
+                                 f"expected {now.shape}")
         self.pose = np.array(state["pose"], dtype=np.float64)
         self.status = np.array(state["status"], dtype=np.int64)
         self.clock = np.array(state["clock"], dtype=np.int64)

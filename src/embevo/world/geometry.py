@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numba
+import numpy as np
 
 
 @numba.njit(cache=True, inline="always")
@@ -57,3 +58,16 @@ def ray_disc(ox: float, oy: float, dx: float, dy: float,
     if c <= 0.0:
         return 0.0
     return math.inf
+
+
+def distances_to_segments(px: np.ndarray, py: np.ndarray, segments: np.ndarray) -> np.ndarray:
+    """Distance from each point (P,) to each segment (S, 4): (P, S), vectorised with numpy
+    for building arenas; the same formula as `segment_distance`."""
+    px, py = np.asarray(px, dtype=np.float64)[:, None], np.asarray(py, dtype=np.float64)[:, None]
+    ax, ay, bx, by = (segments[None, :, k] for k in range(4))
+    ex, ey = bx - ax, by - ay
+    length2 = ex * ex + ey * ey
+    with np.errstate(invalid="ignore", divide="ignore"):
+        t = np.where(length2 == 0.0, 0.0, ((px - ax) * ex + (py - ay) * ey) / length2)
+    t = np.minimum(1.0, np.maximum(0.0, t))
+    return np.hypot(px - (ax + t * ex), py - (ay + t * ey))

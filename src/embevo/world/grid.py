@@ -9,7 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from embevo.world.arena import Arena
-from embevo.world.geometry import segment_distance
+from embevo.world.geometry import distances_to_segments
 
 CELL = 0.25
 """Cell side in m."""
@@ -29,18 +29,38 @@ class ObstacleGrid:
 
 
 def build_grid(arena: Arena, reach: float) -> ObstacleGrid:
-    """The grid for robots whose centre reaches `reach` m (body radius + sensor range)."""
+    """The grid for robots whose centre reaches `reach` m (body radius + sensor range).
+
+    A cell lists an obstacle when the obstacle comes within `reach` of any point of the
+    cell (tested from the cell's centre with half its diagonal added). Each obstacle is
+    tested only against the cells of its own bounding box grown by that limit.
+    """
     nx, ny = math.ceil(arena.width / CELL), math.ceil(arena.height / CELL)
-    half_diagonal = CELL * math.sqrt(2) / 2
-    seg_lists, disc_lists = [], []
-    for ix in range(nx):
-        for iy in range(ny):
-            cx, cy = (ix + 0.5) * CELL, (iy + 0.5) * CELL
-            limit = reach + half_diagonal + 1e-6
-            seg_lists.append([i for i, s in enumerate(arena.segments)
-                              if segment_distance(cx, cy, *s) <= limit])
-            disc_lists.append([i for i, (x, y, r) in enumerate(arena.discs)
-                               if math.hypot(cx - x, cy - y) - r <= limit])
+    limit = reach + CELL * math.sqrt(2) / 2 + 1e-6
+    segments, discs = arena.segments, arena.discs
+
+    def cells_near(x0: float, y0: float, x1: float, y1: float, distance) -> np.ndarray:
+        ix = np.arange(max(0, math.floor((x0 - limit) / CELL)),
+                       min(nx, math.floor((x1 + limit) / CELL) + 1))
+        iy = np.arange(max(0, math.floor((y0 - limit) / CELL)),
+                       min(ny, math.floor((y1 + limit) / CELL) + 1))
+        gx, gy = np.meshgrid(ix, iy, indexing="ij")
+        gx, gy = gx.ravel(), gy.ravel()
+        near = distance((gx + 0.5) * CELL, (gy + 0.5) * CELL) <= limit
+        return (gx * ny + gy)[near]
+
+    seg_lists: list[list[int]] = [[] for _ in range(nx * ny)]
+    disc_lists: list[list[int]] = [[] for _ in range(nx * ny)]
+    for i, s in enumerate(segments):
+        row = s[None, :]
+        for c in cells_near(min(s[0], s[2]), min(s[1], s[3]), max(s[0], s[2]),
+                            max(s[1], s[3]), lambda x, y, row=row:
+                            distances_to_segments(x, y, row)[:, 0]):
+            seg_lists[c].append(i)
+    for i, (x, y, r) in enumerate(discs):
+        for c in cells_near(x - r, y - r, x + r, y + r,
+                            lambda px, py, x=x, y=y, r=r: np.hypot(px - x, py - y) - r):
+            disc_lists[c].append(i)
 
     def compress(lists: list[list[int]]) -> tuple[np.ndarray, np.ndarray]:
         starts = np.zeros(len(lists) + 1, dtype=np.int64)

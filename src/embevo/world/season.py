@@ -21,6 +21,9 @@ STATUS_FIELDS = ("hold_command", "hold_left", "drive_dir", "drive_left", "turn_d
                  "turn_left", "touching", "sector", "collisions", "code")
 (HOLD_COMMAND, HOLD_LEFT, DRIVE_DIR, DRIVE_LEFT, TURN_DIR, TURN_LEFT, TOUCHING, SECTOR,
  COLLISIONS, CODE) = range(len(STATUS_FIELDS))
+HELD_AND_RESCUE = slice(HOLD_COMMAND, TURN_LEFT + 1)
+"""The status fields of a held command and of a rescue in progress (cleared between
+seasons: the robots stopped for the mating season)."""
 FAST, MEDIUM, RESCUE_SPEED = range(3)
 HOLD = HELD_STEPS[Command.TRS2]
 TRS2, TLS2 = int(Command.TRS2), int(Command.TLS2)

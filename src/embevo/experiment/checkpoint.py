@@ -1,0 +1,75 @@
+"""The checkpoint written after every generation: the state a run resumes from, as data.
+
+A run folder is data someone may send you, so a checkpoint holds only numpy arrays and
+plain JSON values, never pickled objects: opening it cannot run code. It is an `.npz`
+archive (read with `allow_pickle=False`) of the world's arrays, every robot's chromosome
+and mask, and one JSON document with everything else, tagged with `FORMAT`; another
+format is refused.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import zipfile
+
+import numpy as np
+
+FORMAT = 1
+"""The checkpoint layout; bump it when the layout changes."""
+
+
+class CheckpointError(ValueError):
+    """A checkpoint that is damaged or of another format; the message says which."""
+
+
+def pack_checkpoint(world: dict[str, np.ndarray], replicates: list[dict]) -> bytes:
+    """The bytes of a checkpoint: the world's arrays and each replicate's state, where a
+    replicate's state is {"medium": {...}, "robots": [robot state, ...]} and a robot's
+    arrays ("chromosome", "marked") go into the archive by name."""
+    arrays = {f"world/{k}": np.asarray(v) for k, v in world.items()}
+    documents = []
+    for b, replicate in enumerate(replicates):
+        robots = []
+        for i, robot in enumerate(replicate["robots"]):
+            plain = dict(robot)
+            for key in ("chromosome", "marked"):
+                value = plain.pop(key)
+                if value is not None:
+                    arrays[f"replicate/{b}/robot/{i}/{key}"] = np.asarray(value)
+            robots.append(plain)
+        documents.append({"medium": replicate["medium"], "robots": robots})
+    state = {"format": FORMAT, "world": sorted(world), "replicates": documents}
+    arrays["state"] = np.frombuffer(json.dumps(state).encode(), dtype=np.uint8)
+    buffer = io.BytesIO()
+    np.savez_compressed(buffer, **arrays)
+    return buffer.getvalue()
+
+
+def unpack_checkpoint(blob: bytes) -> tuple[dict[str, np.ndarray], list[dict]]:
+    """(world arrays, replicate states) from `pack_checkpoint`'s bytes."""
+    try:
+        with np.load(io.BytesIO(blob), allow_pickle=False) as archive:
+            arrays = {name: archive[name] for name in archive.files}
+        state = json.loads(arrays.pop("state").tobytes().decode())
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, UnicodeDecodeError):
+        raise CheckpointError("the checkpoint is not in embevo's checkpoint format "
+                              f"{FORMAT} (damaged, or written by an older embevo)") from None
+    if not isinstance(state, dict) or state.get("format") != FORMAT:
+        found = state.get("format") if isinstance(state, dict) else None
+        raise CheckpointError(f"the checkpoint has format {found!r}; this embevo reads "
+                              f"format {FORMAT} only")
+    try:
+        world = {k: arrays[f"world/{k}"] for k in state["world"]}
+        replicates = []
+        for b, replicate in enumerate(state["replicates"]):
+            robots = []
+            for i, robot in enumerate(replicate["robots"]):
+                full = dict(robot)
+                for key in ("chromosome", "marked"):
+                    full[key] = arrays.get(f"replicate/{b}/robot/{i}/{key}")
+                robots.append(full)
+            replicates.append({"medium": replicate["medium"], "robots": robots})
+    except (KeyError, TypeError):
+        raise CheckpointError("the checkpoint is incomplete (damaged)") from None
+    return world, replicates
