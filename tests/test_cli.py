@@ -1,10 +1,16 @@
 import pytest
+import typer
 from typer.testing import CliRunner
 
 from embevo.cli import app
 from embevo.experiment.config import preset_files
 
-COMMANDS = ["run", "resume", "plot", "animate", "report", "experiments", "version"]
+COMMANDS = ["run", "resume", "plot", "animate", "report", "experiments", "arenas", "version"]
+
+
+def test_the_list_of_commands_is_complete():
+    assert sorted(c.name for c in typer.main.get_command(app).commands.values()) == sorted(
+        COMMANDS)
 
 
 @pytest.mark.parametrize("command", COMMANDS)

@@ -68,9 +68,17 @@ def test_figure6_rewards_moving_seconds_and_punishes_long_turns():
 
 @pytest.mark.parametrize("name", sorted(FITNESS_PRESETS))
 def test_every_preset_is_well_formed(name):
+    """`maximum` is what a clear 60 s of FF in open space scores, and nothing the robot
+    can do scores more: the spinner, the arcs and every single command held."""
     rules = rules_named(name)
     assert rules.params(0.01)[P_STEPS_PER_SECOND] == STEPS_PER_SECOND
-    assert rules.maximum(60) >= rules.initial
+    steps = 60 * STEPS_PER_SECOND
+    moving = np.ones(steps, bool)
+    best = run(name, [Command.FF] * steps, moving)
+    assert rules.maximum(60) == best
+    for command in Command:
+        travels = command in (Command.FF, Command.TLL, Command.TRL)
+        assert run(name, [command] * steps, moving if travels else None) <= best
 
 
 def test_unknown_rules_are_rejected_with_the_allowed_names():

@@ -1,3 +1,6 @@
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 from embevo import _numba_cache
@@ -15,3 +18,34 @@ def test_the_cache_folder_follows_the_source(tmp_path, monkeypatch):
 
 def test_an_explicit_numba_cache_dir_is_respected(tmp_path):
     assert _numba_cache.cache_dir({"NUMBA_CACHE_DIR": str(tmp_path)}) == Path(tmp_path)
+
+
+def test_an_unwritable_cache_location_falls_back_with_one_warning(tmp_path):
+    """XDG_CACHE_HOME under a file: the cache cannot be made there. embevo still compiles
+    and runs a kernel, with one warning line, and leaves no cache behind."""
+    blocker = tmp_path / "a-file"
+    blocker.write_text("")
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+    env["XDG_CACHE_HOME"] = str(blocker / "cache")
+    code = ("import numpy as np; from embevo.ramnet import NetworkSpec, compile_tables, "
+            "connectivity_matrix; spec = NetworkSpec(7, 7, 2); "
+            "c = connectivity_matrix(spec, np.random.default_rng(0)); "
+            "t = compile_tables(spec, c, np.zeros(spec.total_bits, np.uint8)); "
+            "print(int(t.max()))")
+    done = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                          text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "0"
+    warnings = [line for line in done.stderr.splitlines() if line.strip()]
+    assert len(warnings) == 1 and warnings[0].startswith("warning: cannot write the numba cache")
+
+
+def test_an_unwritable_explicit_cache_dir_falls_back_too(tmp_path):
+    blocker = tmp_path / "a-file"
+    blocker.write_text("")
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(blocker / "numba")}
+    done = subprocess.run([sys.executable, "-c", "import embevo, os; "
+                           "print(os.environ['NUMBA_CACHE_DIR'])"], env=env,
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    assert "embevo-numba-" in done.stdout and "warning" in done.stderr

@@ -79,11 +79,16 @@ def test_random_strategies_keep_the_fittest_and_never_self_mate(name):
 
 
 def test_tournament_of_size_two_picks_the_better_of_two():
+    """Robot 0 draws two of the others {1, 2, 3} (scores 2, 3, 4): the pairs (1, 2),
+    (1, 3), (2, 3) are equally likely, and the better of each wins, so robot 1 never
+    wins, robot 2 wins a third of the time and robot 3 two thirds."""
     rng = np.random.default_rng(1)
     fitness = np.array([1.0, 2, 3, 4])
-    for _ in range(100):
-        roles = make_strategy("tournament", size=2).plan(fitness, fitness, rng)
-        assert roles[0].partner != 0 and roles[0].partner in (1, 2, 3)
+    partners = [make_strategy("tournament", size=2).plan(fitness, fitness, rng)[0].partner
+                for _ in range(3000)]
+    counts = {p: partners.count(p) for p in set(partners)}
+    assert set(counts) == {2, 3}
+    assert abs(counts[2] / 3000 - 1 / 3) < 0.03          # 3.5 standard errors
     roles = make_strategy("tournament", size=3).plan(fitness, fitness, rng)
     assert roles[0] == Role("mate", 3)  # the three others: the best of them wins
 

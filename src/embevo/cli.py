@@ -211,14 +211,16 @@ def resume(out: Annotated[Path, typer.Argument(help="The folder of a run.")]) ->
 
 @contextmanager
 def reading(out: Path):
-    """The run in `out`, opened read-only; damage is a one-line error."""
+    """The run in `out`, opened read-only, its stored config checked; damage is a one-line
+    error."""
     try:
         store = Store.open_readonly(out / STORE_NAME)
     except StoreError as error:
         fail(str(error))
     try:
+        parse_config(store.meta()["config"], f"{store.path} (the stored config)")
         yield store
-    except (StoreError, ArenaError) as error:
+    except (StoreError, ArenaError, ConfigError) as error:
         fail(str(error))
     finally:
         store.close()
@@ -272,9 +274,9 @@ def animate(
 
             def drawn(done: int, total: int) -> None:
                 bar.update(task, completed=done + 1, total=total)
+                if not console.is_terminal and done % 100 == 0:
+                    log(f"drawing frame {done + 1} of {total}")
 
-            if not console.is_terminal:
-                log(f"drawing generation {generation}, replicate {replicate} ...")
             try:
                 path = animate_season(store, target, replicate, generation - 1, speed=speed,
                                       progress=drawn)
@@ -382,7 +384,7 @@ def main(argv: Sequence[str] | None = None) -> None:
         message = " ".join(error.format_message().split())
         typer.echo(f"error: {message}{where}", err=True)
         code = 2
-    except (click_exceptions.Abort, KeyboardInterrupt):
+    except (typer.Abort, KeyboardInterrupt):
         typer.echo("interrupted", err=True)
         code = 130
     sys.exit(code if isinstance(code, int) else 0)

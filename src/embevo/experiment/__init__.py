@@ -1,2 +1,2 @@
 """Experiments: validated configs, the runner that wires robots, world, radio and
-monitor, sweeps, and the hand-designed controller."""
+monitor, the run folder it writes, its checkpoints, and the hand-designed controller."""

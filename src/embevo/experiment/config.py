@@ -28,7 +28,7 @@ from embevo.experiment.handdesigned import HAND_DESIGNED_GROUPS
 from embevo.fitness import FITNESS_PRESETS
 from embevo.genome import REGIONS, ChromosomeLayout
 from embevo.radio.frames import MAX_CHROMOSOME_BITS
-from embevo.ramnet import CODE_COUNT
+from embevo.ramnet import CODE_COUNT, NetworkSpec
 from embevo.selection import STRATEGIES
 from embevo.tomlfiles import read_named_toml, shipped_files
 from embevo.world.body import RANGE_SETTINGS
@@ -180,6 +180,10 @@ def runnable_problems(config: Config) -> list[str]:
     """What makes a config the schema accepts impossible to run, each naming its fields."""
     problems = []
     n, robots = config.network, config.population.robots
+    try:
+        NetworkSpec(groups=n.groups, neurons=n.neurons, inputs=n.inputs)
+    except ValueError as error:
+        problems.append(f"network: {error}")
     bits = ChromosomeLayout(n.groups * n.neurons * 2**n.inputs).length
     if bits > MAX_CHROMOSOME_BITS:
         problems.append(f"network.inputs: a chromosome of {bits} bits (groups x neurons x "

@@ -224,19 +224,24 @@ class Run:
             raise RunError(f"{out} holds no run ({STORE_NAME} is missing)")
         lock = runfolder.FolderLock(out)
         try:
-            store = Store.open(store_path)
+            reader = Store.open_readonly(store_path)
             try:
-                run = cls._rebuild(store, lock)
-            except BaseException:
-                store.close()
-                raise
+                parts = cls._rebuild(reader)
+            finally:
+                reader.close()
+            store = Store.open(store_path)
         except BaseException:
             lock.release()
             raise
-        return run
+        config, arena, world, replicates, generation, layout = parts
+        if not (out / runfolder.CONFIG_NAME).exists():
+            runfolder.write_config(out, config, layout)
+        record = runfolder.begin_session(out)
+        return cls(config, arena, store, world, replicates, generation, lock, record)
 
-    @classmethod
-    def _rebuild(cls, store: Store, lock: runfolder.FolderLock) -> Run:
+    @staticmethod
+    def _rebuild(store: Store) -> tuple:
+        """Everything a resumed run needs, from its records alone (read, never written)."""
         meta = store.meta()
         try:
             config = parse_config(meta["config"], str(store.path))
@@ -261,11 +266,7 @@ class Run:
                 raise RunError(f"{store.path}: {error}") from None
             except (KeyError, TypeError, ValueError) as error:
                 raise RunError(f"{store.path}: the checkpoint is damaged ({error})") from None
-        out = store.path.parent
-        if not (out / runfolder.CONFIG_NAME).exists():
-            runfolder.write_config(out, config, meta["arena"])
-        record = runfolder.begin_session(out)
-        return cls(config, arena, store, world, replicates, generation, lock, record)
+        return config, arena, world, replicates, generation, meta["arena"]
 
     @property
     def out(self) -> Path:
@@ -296,9 +297,9 @@ class Run:
             frames += self._frame_records(g, b, rep)
             rep.medium.settle()
             robots += self._robot_records(g, b, rep, season, fitness, evaluated)
-        self.generation = g + 1
         self.store.write_generation(g, robots, seasons, frames, self._trajectories(g, season),
                                     self._checkpoint())
+        self.generation = g + 1
         return self._summary(g, season, lengths)
 
     def _working_season(self, g: int) -> SeasonResult:

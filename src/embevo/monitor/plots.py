@@ -123,6 +123,7 @@ def animate_season(store: Store, out: Path, replicate: int, generation: int,
     step = store.meta()["config"]["season"]["step"]
     stride = max(1, int(round(speed / (fps * every * step))))
     frames = range(0, len(pose), stride)
+    out.mkdir(parents=True, exist_ok=True)
     figure = new_figure(4, 4, dpi=80)
     axes = figure.add_subplot()
     draw_arena(axes, stored_arena(store))
@@ -147,7 +148,6 @@ def animate_season(store: Store, out: Path, replicate: int, generation: int,
         return [*paths, *bodies, *headings, label]
 
     animation = FuncAnimation(figure, draw, frames=frames, blit=False)
-    out.mkdir(parents=True, exist_ok=True)
     path = out / f"season-r{replicate}-g{generation + 1}.gif"
     animation.save(path, writer=PillowWriter(fps=fps), progress_callback=progress)
     return path

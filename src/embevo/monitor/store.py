@@ -19,6 +19,7 @@ import io
 import json
 import os
 import sqlite3
+import zipfile
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import astuple, dataclass
 from pathlib import Path
@@ -166,6 +167,12 @@ class Store:
             raise StoreError(f"{path}: not a readable embevo store: {error}") from None
         store = cls(path, db, readonly=False)
         store._check()
+        with store._guard("check it"):
+            verdict = db.execute("PRAGMA quick_check(1)").fetchone()[0]
+        if verdict != "ok":
+            db.close()
+            raise StoreError(f"{path}: damaged records ({' '.join(verdict.split())}); "
+                             "it is left as it is")
         with store._guard("open it for writing"):
             db.execute("PRAGMA journal_mode=WAL")
             db.execute("PRAGMA synchronous=NORMAL")
@@ -310,6 +317,6 @@ class Store:
             return None
         try:
             return int(rows[0][0]), bytes_to_arrays(bytes(rows[0][1]))
-        except (OSError, ValueError, EOFError):
+        except (OSError, ValueError, EOFError, zipfile.BadZipFile):
             raise StoreError(f"{self.path}: the trajectory of replicate {replicate}, "
                              f"generation {generation + 1} is damaged") from None

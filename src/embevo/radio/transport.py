@@ -2,7 +2,8 @@
 
 A robot only ever calls `send` and `now`; frames arrive through the callback the driver
 of the transport calls (`Node.on_frame`), and the robot asks to be woken with
-`Node.wake_at`. The simulated medium and the MQTT transport both sit behind it.
+`Node.wake_at`. The simulated medium (`radio.medium`) sits behind it; any other link
+(a real radio, a message broker) is another implementation of these two methods.
 """
 
 from __future__ import annotations

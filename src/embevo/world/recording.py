@@ -1,4 +1,4 @@
-"""Optional trajectory recording for animations and the dashboard."""
+"""Optional trajectory recording of working seasons, for the animations."""
 
 from __future__ import annotations
 

@@ -1,0 +1,69 @@
+"""Running the `embevo` command in-process as a user would (through `main`, so usage
+errors take the real path), and checking that a refused command changed nothing."""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import io
+from dataclasses import dataclass
+from pathlib import Path
+
+from embevo.cli import main
+
+
+@dataclass(frozen=True)
+class Outcome:
+    code: int
+    out: str
+    err: str
+
+    @property
+    def err_lines(self) -> list[str]:
+        return [line for line in self.err.splitlines() if line.strip()]
+
+
+def embevo(*argv: str | Path) -> Outcome:
+    """Run `embevo ARGV` in this process; its exit code and what it printed."""
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            main([str(a) for a in argv])
+            code = 0
+        except SystemExit as exit_:
+            code = exit_.code if isinstance(exit_.code, int) else 1
+    return Outcome(code, out.getvalue(), err.getvalue())
+
+
+def snapshot(folder: Path) -> dict[str, tuple[int, str]]:
+    """Every file and folder under `folder`: its size and content hash."""
+    found: dict[str, tuple[int, str]] = {}
+    for path in sorted(folder.rglob("*")):
+        key = path.relative_to(folder).as_posix()
+        if path.is_dir():
+            found[key] = (-1, "dir")
+        else:
+            data = path.read_bytes()
+            found[key] = (len(data), hashlib.sha256(data).hexdigest())
+    return found
+
+
+def assert_refused(outcome: Outcome, *, contains: str = "") -> None:
+    """Exit 2, one line on standard error starting `error:`, nothing on standard output,
+    no traceback."""
+    assert outcome.code == 2, (outcome.code, outcome.err, outcome.out)
+    assert "Traceback" not in outcome.err + outcome.out
+    assert len(outcome.err_lines) == 1, outcome.err
+    assert outcome.err_lines[0].startswith("error: "), outcome.err
+    assert outcome.out == "", outcome.out
+    assert contains.lower() in outcome.err.lower(), (contains, outcome.err)
+
+
+def assert_stopped(outcome: Outcome, *, contains: str = "") -> None:
+    """A command that had started (and logged) and then stopped on a user-fixable problem:
+    exit 2, no traceback, and its last line, the only error line, says why."""
+    assert outcome.code == 2, (outcome.code, outcome.err)
+    assert "Traceback" not in outcome.err + outcome.out
+    errors = [line for line in outcome.err_lines if line.startswith("error: ")]
+    assert len(errors) == 1 and outcome.err_lines[-1] == errors[0], outcome.err
+    assert contains.lower() in errors[0].lower(), (contains, errors[0])
