@@ -339,9 +339,18 @@ def report(
 
 
 @app.command()
-def experiments() -> None:
+def experiments(
+    show: Annotated[str | None, typer.Option(
+        help="Print this preset's TOML (with its comments), to copy and change.")] = None,
+) -> None:
     """List the experiment presets, one line each."""
-    for name in preset_files():
+    presets = preset_files()
+    if show is not None:
+        if show not in presets:
+            fail(f"unknown preset {show!r}; presets: {', '.join(presets)}")
+        typer.echo(presets[show].read_text(encoding="utf-8"), nl=False)
+        return
+    for name in presets:
         try:
             config = load_config(name)
         except ConfigError as error:
