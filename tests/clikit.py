@@ -6,10 +6,14 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import io
+import subprocess
+import sys
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
 from embevo.cli import main
+from embevo.monitor.store import STORE_NAME, Store
 
 
 @dataclass(frozen=True)
@@ -67,3 +71,27 @@ def assert_stopped(outcome: Outcome, *, contains: str = "") -> None:
     errors = [line for line in outcome.err_lines if line.startswith("error: ")]
     assert len(errors) == 1 and outcome.err_lines[-1] == errors[0], outcome.err
     assert contains.lower() in errors[0].lower(), (contains, errors[0])
+
+
+def generations_done(out: Path) -> int:
+    """Finished generations of the run in `out` (0 while it has no store)."""
+    if not (out / STORE_NAME).exists():
+        return 0
+    store = Store.open_readonly(out / STORE_NAME)
+    try:
+        return store.generations_done()
+    finally:
+        store.close()
+
+
+def run_in_background(config: Path, out: Path, until: int, **popen) -> subprocess.Popen:
+    """`embevo run CONFIG --out OUT` as its own process, returned once it has finished
+    `until` generations (or after two minutes)."""
+    process = subprocess.Popen([sys.executable, "-m", "embevo", "run", str(config), "--out",
+                                str(out)], **{"stdout": subprocess.DEVNULL,
+                                              "stderr": subprocess.DEVNULL, **popen})
+    deadline = time.monotonic() + 120
+    while (time.monotonic() < deadline and process.poll() is None
+           and generations_done(out) < until):
+        time.sleep(0.02)
+    return process

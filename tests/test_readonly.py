@@ -9,13 +9,12 @@ import signal
 import sqlite3
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
 
 from embevo.monitor.store import STORE_NAME, Store
-from tests.clikit import embevo, snapshot
+from tests.clikit import embevo, run_in_background, snapshot
 
 SMALL = ('[experiment]\nname = "small"\ngenerations = {generations}\n'
          '[season]\nseconds = 5.0\n')
@@ -66,18 +65,7 @@ def test_readers_work_on_a_read_only_run(finished, tmp_path):
 def test_readers_work_on_a_read_only_killed_run(tmp_path):
     (tmp_path / "long.toml").write_text(SMALL.format(generations=300))
     out = tmp_path / "run"
-    process = subprocess.Popen([sys.executable, "-m", "embevo", "run",
-                                str(tmp_path / "long.toml"), "--out", str(out)],
-                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline:
-        if (out / STORE_NAME).exists():
-            store = Store.open_readonly(out / STORE_NAME)
-            done = store.generations_done()
-            store.close()
-            if done >= 3:
-                break
-        time.sleep(0.02)
+    process = run_in_background(tmp_path / "long.toml", out, 3)
     process.send_signal(signal.SIGKILL)
     process.wait()
     assert (out / f"{STORE_NAME}-wal").exists()

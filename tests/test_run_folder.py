@@ -11,7 +11,6 @@ import signal
 import sqlite3
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -20,8 +19,15 @@ from embevo.experiment.config import load_config
 from embevo.experiment.runfolder import FolderError
 from embevo.experiment.runner import Run
 from embevo.monitor import store as store_module
-from embevo.monitor.store import STORE_NAME, Store, StoreError
-from tests.clikit import assert_refused, assert_stopped, embevo, snapshot
+from embevo.monitor.store import STORE_NAME, Store
+from tests.clikit import (
+    assert_refused,
+    assert_stopped,
+    embevo,
+    generations_done,
+    run_in_background,
+    snapshot,
+)
 
 SMALL = ('[experiment]\nname = "small"\nseed = 3\ngenerations = {generations}\n'
          '[evolution]\nselection = "inheritance"\nback_mutation = true\n'
@@ -137,12 +143,8 @@ def test_a_second_writer_of_a_folder_is_refused(tmp_path):
 def test_a_second_process_on_a_running_folder_is_refused(tmp_path):
     path = config_file(tmp_path, 200)
     out = tmp_path / "out"
-    process = subprocess.Popen([sys.executable, "-m", "embevo", "run", str(path), "--out",
-                                str(out)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    process = run_in_background(path, out, 1)
     try:
-        deadline = time.monotonic() + 120
-        while not (out / STORE_NAME).exists() and time.monotonic() < deadline:
-            time.sleep(0.05)
         for args in (["run", str(path), "--out", str(out), "--force"], ["resume", str(out)]):
             second = subprocess.run([sys.executable, "-m", "embevo", *args],
                                     capture_output=True, text=True, timeout=120)
@@ -208,26 +210,12 @@ def test_ctrl_c_keeps_the_finished_generations_and_resume_completes(tmp_path):
     whole = tmp_path / "whole"
     assert embevo("run", path, "--out", whole).code == 0
     out = tmp_path / "out"
-    process = subprocess.Popen([sys.executable, "-m", "embevo", "run", str(path), "--out",
-                                str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                               text=True)
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline:
-        if (out / STORE_NAME).exists():
-            store = Store.open_readonly(out / STORE_NAME)
-            done = store.generations_done()
-            store.close()
-            if done >= 3:
-                break
-        time.sleep(0.02)
+    process = run_in_background(path, out, 3, stderr=subprocess.PIPE, text=True)
     process.send_signal(signal.SIGINT)
     _, err = process.communicate(timeout=120)
     assert process.returncode == 130, err
     assert f"embevo resume {out}" in err and "Traceback" not in err
-    stored = Store.open_readonly(out / STORE_NAME)
-    kept = stored.generations_done()
-    stored.close()
-    assert 3 <= kept < 40
+    assert 3 <= generations_done(out) < 40
     assert json.loads((out / "run.json").read_text())["sessions"][0]["outcome"] == "interrupted"
     assert embevo("resume", out).code == 0
     assert records(out) == records(whole)
@@ -253,9 +241,7 @@ def test_a_full_disk_stops_the_run_in_one_line_and_resume_continues(tmp_path, mo
     monkeypatch.undo()
     assert_stopped(outcome, contains="full")
     assert f"embevo resume {out}" in outcome.err
-    stored = Store.open_readonly(out / STORE_NAME)
-    kept = stored.generations_done()
-    stored.close()
+    kept = generations_done(out)
     assert 1 <= kept < 6
     assert f"the {kept} finished generations are kept" in outcome.err
     assert embevo("resume", out).code == 0
@@ -278,25 +264,12 @@ def test_a_killed_run_without_its_wal_resumes_consistently(tmp_path):
     whole = tmp_path / "whole"
     assert embevo("run", path, "--out", whole).code == 0
     out = tmp_path / "out"
-    process = subprocess.Popen([sys.executable, "-m", "embevo", "run", str(path), "--out",
-                                str(out)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline:
-        if (out / STORE_NAME).exists():
-            store = Store.open_readonly(out / STORE_NAME)
-            done = store.generations_done()
-            store.close()
-            if done >= 4:
-                break
-        time.sleep(0.02)
+    process = run_in_background(path, out, 4)
     process.send_signal(signal.SIGKILL)
     process.wait()
     (out / f"{STORE_NAME}-wal").unlink(missing_ok=True)
     (out / f"{STORE_NAME}-shm").unlink(missing_ok=True)
-    try:
-        outcome = embevo("resume", out)
-    except StoreError:  # pragma: no cover - the CLI must turn it into one line
-        raise
+    outcome = embevo("resume", out)
     if outcome.code == 0:
         assert records(out) == records(whole)
     else:

@@ -1,7 +1,6 @@
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -10,6 +9,7 @@ import pytest
 from embevo.experiment.config import load_config, parse_config, preset_files
 from embevo.experiment.runner import Run, RunError
 from embevo.monitor.store import STORE_NAME, Store
+from tests.clikit import generations_done, run_in_background
 
 
 def small(name="exp3", **experiment):
@@ -116,25 +116,13 @@ def test_sigkill_at_a_random_generation_then_resume_gives_the_same_records(tmp_p
     run_to_end(load_config(config_file), whole)
     kill_after = int(np.random.default_rng(12).integers(3, 30))
     out = tmp_path / "killed"
-    embevo = [sys.executable, "-m", "embevo"]
-    process = subprocess.Popen([*embevo, "run", str(config_file), "--out", str(out)],
-                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and process.poll() is None:
-        if (out / STORE_NAME).exists():
-            store = Store.open_readonly(out / STORE_NAME)
-            done = store.generations_done()
-            store.close()
-            if done >= kill_after:
-                break
-        time.sleep(0.02)
+    process = run_in_background(config_file, out, kill_after)
     process.send_signal(signal.SIGKILL)
     process.wait()
-    store = Store.open_readonly(out / STORE_NAME)
-    killed_at = store.generations_done()
-    store.close()
+    killed_at = generations_done(out)
     assert kill_after <= killed_at < 40, "the run finished before it could be killed"
-    subprocess.run([*embevo, "resume", str(out)], check=True, capture_output=True)
+    subprocess.run([sys.executable, "-m", "embevo", "resume", str(out)], check=True,
+                   capture_output=True)
     assert records(out) == records(whole)
 
 
