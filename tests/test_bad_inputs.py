@@ -315,3 +315,21 @@ def test_animate_refuses_a_damaged_trajectory(tmp_path, finished_run):
 def test_the_whole_corpus_has_at_least_120_inputs():
     stores = len(DAMAGES) * (1 + len(READERS)) + len(CHECKPOINT_DAMAGES) + 1
     assert len(CONFIGS) + len(ARENAS) + len(COMMAND_LINES) + stores >= 120
+
+
+def test_the_largest_arena_the_limits_allow_is_built_and_filled():
+    """At the limits (100 m a side, 1,000 obstacles, 64 robots) an arena still builds,
+    places its robots and grids itself: the limits refuse only what would not finish."""
+    from embevo.world.arena import MAX_OBSTACLES, MAX_SIDE, build_arena
+    from embevo.world.grid import build_grid
+
+    half = MAX_OBSTACLES // 2
+    layout = {"name": "largest", "width": MAX_SIDE, "height": MAX_SIDE,
+              "cylinders": [{"centre": [1 + (i % 40) * 2.4, 1 + (i // 40) * 3.9],
+                             "radius": 0.1} for i in range(half)],
+              "boxes": [{"centre": [2 + (i % 40) * 2.4, 2 + (i // 40) * 3.9],
+                         "size": [0.3, 0.2], "angle": 10.0} for i in range(half)]}
+    arena = build_arena(layout, "largest", robots=64)
+    grid = build_grid(arena, 0.36)
+    assert grid.nx == grid.ny == 400
+    assert len(arena.segments) == 4 + 4 * half and len(arena.discs) == half

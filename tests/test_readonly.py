@@ -81,3 +81,11 @@ def test_a_reader_cannot_write_through_its_connection(finished):
     finally:
         store.close()
     assert not (finished / f"{STORE_NAME}-wal").exists()
+
+
+def test_a_run_into_a_folder_that_cannot_be_written_is_refused(finished, tmp_path):
+    view = tmp_path / "view"
+    refused = as_reader(finished, view, "run", "exp1", "--out", str(view / "new"))
+    assert refused.returncode == 2, refused.stderr
+    assert refused.stderr.count("\n") == 1 and "cannot be written" in refused.stderr
+    assert "Traceback" not in refused.stderr
