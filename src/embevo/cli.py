@@ -8,6 +8,7 @@ generation and exits with 130. Logs go to standard error, results to standard ou
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 from collections.abc import Sequence
@@ -195,6 +196,129 @@ def run(
 
 
 @app.command()
+def sweep(
+    experiment: Annotated[str | None, typer.Argument(
+        help="A preset, a config file, or a study file ([sweep] and [grid]).")] = None,
+    replicates: Annotated[int | None, typer.Option(help="Replicates of every grid point.")]
+    = None,
+    grid: Annotated[list[str] | None, typer.Option(
+        help="PATH=V1,V2: a config field and its values; several make a product.")] = None,
+    preset: Annotated[list[str] | None, typer.Option(
+        help="Another preset or config to sweep over (repeatable).")] = None,
+    generations: Annotated[int | None, typer.Option(help="Generations of every point.")]
+    = None,
+    seed: Annotated[int | None, typer.Option(help="Experiment seed of every point.")] = None,
+    scheduler: Annotated[str | None, typer.Option(
+        help="An existing Dask scheduler (tcp://HOST:PORT); nothing is started.")] = None,
+    workers: Annotated[int | None, typer.Option(
+        help="Worker processes of the local cluster [default: one per core].")] = None,
+    out: Annotated[str | None, typer.Option(help="Output folder [default: results/NAME].")]
+    = None,
+    force: Annotated[bool, typer.Option(help="Overwrite a sweep already in the folder.")]
+    = False,
+    resume: Annotated[Path | None, typer.Option(
+        help="Finish the interrupted sweep in this folder (runs only what is missing).")]
+    = None,
+    dashboard: Annotated[bool, typer.Option(help="Open the Dask dashboard on :8787.")] = False,
+) -> None:
+    """Run a grid of settings x replicates on Dask: a local cluster on 127.0.0.1, or an
+    existing one. Records go to OUT/sweep.sqlite, every row tagged with its grid point."""
+    from embevo.experiment.sweep import (
+        Sweep,
+        SweepError,
+        SweepSpec,
+        is_study,
+        load_study,
+        parse_grid,
+    )
+
+    errors = (*USER_ERRORS, SweepError)
+    if workers is not None and not 1 <= workers <= 256:
+        fail(f"--workers must be 1..256, got {workers}")
+    if scheduler is not None and not scheduler.startswith(("tcp://", "tls://", "inproc://")):
+        fail(f"--scheduler must be a Dask address such as tcp://127.0.0.1:8786, got "
+             f"{scheduler!r}")
+    try:
+        if resume is not None:
+            if experiment or grid or preset or replicates or out or force:
+                fail("--resume takes only the folder (and --scheduler, --workers)")
+            active = Sweep.resume(resume)
+        else:
+            if experiment is None:
+                fail("give a preset, a config file or a study file (or --resume DIR)")
+            if is_study(experiment):
+                spec = load_study(Path(experiment))
+            else:
+                if replicates is None:
+                    fail("--replicates is needed (or give a study file)")
+                spec = SweepSpec(Path(experiment).stem if experiment.endswith(".toml")
+                                 else experiment, (experiment,), (), replicates)
+            extra_grid = tuple(parse_grid(g) for g in grid or [])
+            spec = SweepSpec(spec.name, spec.presets + tuple(preset or []),
+                             spec.grid + extra_grid, replicates or spec.replicates,
+                             generations or spec.generations,
+                             seed if seed is not None else spec.seed)
+            target = Path(out) if out else Path("results") / f"sweep-{spec.name}"
+            if out is not None and not out.strip():
+                fail("--out must name a folder (got an empty string)")
+            active = Sweep.start(spec, target, force=force)
+    except errors as error:
+        fail(str(error))
+    carry_out_sweep(active, scheduler, workers, dashboard)
+
+
+def carry_out_sweep(active, scheduler: str | None, workers: int | None,
+                    dashboard: bool) -> None:
+    """Run a sweep's missing tasks with progress; Ctrl-C keeps every finished task."""
+    from embevo.experiment.sweep import SweepError, TaskDone, dask_client
+
+    points, reps = len(active.points), active.spec.replicates
+    log(f"sweep: {active.spec.name}, {points} grid point(s) x {reps} replicate(s)")
+    log(f"cluster: {scheduler or 'local, 127.0.0.1'}")
+    log(f"output: {active.out}")
+    started = time.perf_counter()
+    try:
+        with dask_client(scheduler, workers, dashboard) as (client, count):
+            log(f"workers: {count}")
+            threads = None if scheduler else max(1, (os.cpu_count() or 1) // count)
+            if not console.is_terminal:
+                def line(done: TaskDone) -> None:
+                    ids = done.task.replicates
+                    log(f"done: point {done.task.point} ({done.label}) replicates "
+                        f"{ids[0]}..{ids[-1]}  {done.replicates_done}/{done.replicates_total}"
+                        f"  elapsed {time.perf_counter() - started:6.1f} s")
+
+                active.run(client, count, threads, line)
+            else:
+                columns = (TextColumn("[bold]sweep"), BarColumn(), MofNCompleteColumn(),
+                           TextColumn("replicates"), TimeElapsedColumn(),
+                           TimeRemainingColumn())
+                with Progress(*columns, console=console) as bar:
+                    task = bar.add_task("sweep", total=points * reps,
+                                        completed=points * reps - sum(
+                                            len(t.replicates) for t in active.missing(count)))
+
+                    def show(done: TaskDone) -> None:
+                        bar.update(task, completed=done.replicates_done)
+
+                    active.run(client, count, threads, show)
+    except KeyboardInterrupt:
+        active.close()
+        log(f"interrupted: every finished task is kept; continue with "
+            f"`embevo sweep --resume {active.out}`")
+        raise typer.Exit(130) from None
+    except (SweepError, StoreError) as error:
+        active.close()
+        fail(f"{error}; finished tasks are kept: `embevo sweep --resume {active.out}`")
+    except BaseException:
+        active.close()
+        raise
+    active.close()
+    typer.echo(f"records: {active.store.path}")
+    typer.echo(f"report: embevo report {active.out}")
+
+
+@app.command()
 def resume(out: Annotated[Path, typer.Argument(help="The folder of a run.")]) -> None:
     """Continue a killed or unfinished run exactly where its records end."""
     try:
@@ -295,47 +419,140 @@ def _fmt(stat: tuple[float, float, float] | None) -> str:
     return f"{median:.0f} [{q1:.0f}, {q3:.0f}]"
 
 
+@contextmanager
+def subjects(outs: Sequence[Path]):
+    """(name, records) of every run folder and of every grid point of every sweep folder
+    in `outs`, opened read-only; damage is a one-line error."""
+    from embevo.monitor.sweep_store import SWEEP_STORE_NAME, SweepStore
+
+    opened, found = [], []
+    try:
+        for out in outs:
+            if (out / SWEEP_STORE_NAME).exists():
+                sweep = SweepStore.open_readonly(out / SWEEP_STORE_NAME)
+                opened.append(sweep)
+                found += [(p.label, sweep.view(p.point)) for p in sweep.points()]
+            else:
+                store = Store.open_readonly(out / STORE_NAME)
+                opened.append(store)
+                name = parse_config(store.meta()["config"],
+                                    f"{store.path} (the stored config)").experiment.name
+                found.append((name, store))
+        yield found
+    except (StoreError, ConfigError) as error:
+        fail(str(error))
+    finally:
+        for store in opened:
+            store.close()
+
+
+def _pick(found: list[tuple[str, object]], outs: Sequence[Path], which: str):
+    """A grid point (its index or label) or a run folder, among what `report` opened."""
+    for i, (name, records) in enumerate(found):
+        if which in (name, str(i), f"p{i}") or (Path(which) in outs and
+                                                 records.path.parent == Path(which)):
+            return name, records
+    fail(f"--compare {which!r}: not a grid point or run given; choose from "
+         + ", ".join(f"{i}: {name}" for i, (name, _) in enumerate(found)))
+
+
 @app.command()
 def report(
-    outs: Annotated[list[Path], typer.Argument(help="Run folders, one per experiment.")],
+    outs: Annotated[list[Path], typer.Argument(help="Run or sweep folders.")],
     threshold: Annotated[float, typer.Option(help="Population average to reach.")] = 4500.0,
     markdown: Annotated[bool, typer.Option(help="Print a Markdown table.")] = False,
+    compare: Annotated[tuple[str, str] | None, typer.Option(
+        help="Compare two grid points (index or label) or run folders.")] = None,
 ) -> None:
-    """Statistics over each experiment's replicates: median [IQR] of the population average
-    and the best robot at generations 30, 60, 120; the first generation whose average
-    reaches the threshold; drops of the best robot by more than 100. Dead robots do not
-    count."""
+    """Statistics over each experiment's replicates (one row per run folder, or per grid
+    point of a sweep folder): median [IQR] of the population average and the best robot at
+    generations 30, 60, 120; the first generation whose average reaches the threshold;
+    drops of the best robot by more than 100. Dead robots do not count. With --compare A B:
+    the difference of medians, its 95 % bootstrap interval and a Mann-Whitney p-value."""
     from embevo.monitor.stats import CHECKPOINTS, summarise
 
-    rows = []
-    for out in outs:
-        with reading(out) as store:
-            name = store.meta()["config"]["experiment"]["name"]
+    with subjects(outs) as found:
+        if compare is not None:
+            _compare(found, outs, compare, threshold, markdown)
+            return
+        rows = []
+        for name, records in found:
             try:
-                s = summarise(name, store, threshold)
+                s = summarise(name, records, threshold)
             except ValueError as error:
                 fail(str(error))
-        cells = [s.name, str(s.replicates), str(s.generations)]
-        for g in CHECKPOINTS:
-            cells += [_fmt(s.at[g][0] if s.at[g] else None), _fmt(s.at[g][1] if s.at[g] else None)]
-        first, hits = s.first_reach
-        cells += [f"{first:.0f} ({hits}/{s.replicates})" if first else f"never (0/{s.replicates})",
-                  f"{_fmt(s.drops)}", f"{s.drops_per_100:.1f}"]
-        rows.append(cells)
+            cells = [s.name, str(s.replicates), str(s.generations)]
+            for g in CHECKPOINTS:
+                cells += [_fmt(s.at[g][0] if s.at[g] else None),
+                          _fmt(s.at[g][1] if s.at[g] else None)]
+            first, hits = s.first_reach
+            cells += [f"{first:.0f} ({hits}/{s.replicates})" if first
+                      else f"never (0/{s.replicates})", f"{_fmt(s.drops)}",
+                      f"{s.drops_per_100:.1f}"]
+            rows.append(cells)
     headers = ["experiment", "reps", "gens"]
     for g in CHECKPOINTS:
         headers += [f"avg@{g}", f"best@{g}"]
     headers += [f"first avg>={threshold:.0f}", "best drops>100", "drops/100 gen"]
+    print_table(headers, rows, markdown, "median [IQR] over replicates")
+
+
+def print_table(headers: list[str], rows: list[list[str]], markdown: bool, title: str) -> None:
     if markdown:
         typer.echo("| " + " | ".join(headers) + " |")
         typer.echo("|" + "---|" * len(headers))
         for cells in rows:
             typer.echo("| " + " | ".join(cells) + " |")
         return
-    table = Table(*headers, title="median [IQR] over replicates")
+    table = Table(*headers, title=title)
     for cells in rows:
         table.add_row(*cells)
     Console(width=None if sys.stdout.isatty() else 220).print(table)
+
+
+def _compare(found, outs, pair: tuple[str, str], threshold: float, markdown: bool) -> None:
+    from embevo.monitor.compare import compare, replicate_measures
+
+    (name_a, a), (name_b, b) = (_pick(found, outs, which) for which in pair)
+    try:
+        measures_a, measures_b = (replicate_measures(x, threshold) for x in (a, b))
+        results = [compare(m, measures_a[m], measures_b[m]) for m in measures_a]
+    except ValueError as error:
+        fail(str(error))
+    typer.echo(f"A: {name_a}\nB: {name_b}")
+    headers = ["measure", "median A", "median B", "A - B", "95 % bootstrap", "Mann-Whitney p",
+               "reps A/B"]
+    rows = [[c.measure, f"{c.median_a:.1f}", f"{c.median_b:.1f}", f"{c.difference:.1f}",
+             f"[{c.low:.1f}, {c.high:.1f}]", f"{c.p_value:.3g}", f"{c.n_a}/{c.n_b}"]
+            for c in results]
+    print_table(headers, rows, markdown, "A against B, one value per replicate")
+
+
+@app.command()
+def export(
+    outs: Annotated[list[Path], typer.Argument(help="Run or sweep folders.")],
+    format: Annotated[str, typer.Option("--format", help="csv or parquet.")] = "csv",
+    to: Annotated[Path | None, typer.Option(
+        help="The file to write [default: logbook.csv or .parquet in the first folder].")]
+    = None,
+) -> None:
+    """Write the per-generation logbook (grid point, replicate, generation; fitness average,
+    std, min, max, best; mean distance and collisions per live robot) as CSV or Parquet."""
+    from embevo.monitor.logbook import logbook_rows, write_logbook
+
+    if format not in ("csv", "parquet"):
+        fail(f"--format must be csv or parquet, got {format!r}")
+    target = to or outs[0] / f"logbook.{format}"
+    with subjects(outs) as found:
+        rows = []
+        for name, records in found:
+            point = getattr(records, "point", None)
+            rows += list(logbook_rows(records, point, name))
+    try:
+        path = write_logbook(rows, target, format)
+    except OSError as error:
+        fail(f"cannot write {target} ({error.strerror or error}); give --to FILE")
+    typer.echo(str(path))
 
 
 @app.command()

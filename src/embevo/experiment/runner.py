@@ -11,7 +11,7 @@ sensor noise), 3 the radio, (4, i) robot i, 5 the population's shared selection 
 from __future__ import annotations
 
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -151,11 +151,11 @@ def new_replicate(config: Config, b: int) -> Replicate:
     return Replicate(connectivity, all_addresses(connectivity), robots, medium, listener)
 
 
-def new_world(config: Config, arena: Arena) -> BatchWorld:
+def new_world(config: Config, arena: Arena, ids: Sequence[int]) -> BatchWorld:
+    """The batch world of replicates `ids`: arena k of the batch is replicate ids[k]."""
     w = config.world
     sensors = SensorModel(range_setting=w.range, noise_sd=w.noise_sd, false_rate=w.false_rate)
-    seeds = [child(child(config.experiment.seed, b), 2)
-             for b in range(config.experiment.replicates)]
+    seeds = [child(child(config.experiment.seed, b), 2) for b in ids]
     try:
         return BatchWorld(arena, rules_named(config.fitness.rules), arenas=len(seeds),
                           robots=config.population.robots, seed=seeds, sensors=sensors,
@@ -163,6 +163,18 @@ def new_world(config: Config, arena: Arena) -> BatchWorld:
     except NoRoomError as error:
         raise ArenaError(f"{arena.source}: no room to place {config.population.robots} "
                          f"robots for this seed ({error})") from None
+
+
+def replicate_ids(config: Config, chosen: Sequence[int] | None) -> tuple[int, ...]:
+    """The replicates a run runs: `chosen` (distinct, each within the config's count), or
+    all of the config's."""
+    count = config.experiment.replicates
+    if chosen is None:
+        return tuple(range(count))
+    ids = tuple(int(b) for b in chosen)
+    if not ids or len(set(ids)) != len(ids) or not all(0 <= b < count for b in ids):
+        raise ValueError(f"replicates {list(ids)} must be distinct, within 0..{count - 1}")
+    return ids
 
 
 def _default_provenance(config: Config) -> dict:
@@ -173,22 +185,26 @@ class Run:
     """A run of one experiment config into one output folder, which it holds locked."""
 
     def __init__(self, config: Config, arena: Arena, store: Store, world: BatchWorld,
-                 replicates: list[Replicate], generation: int, lock: runfolder.FolderLock,
-                 provenance: dict) -> None:
+                 ids: tuple[int, ...], replicates: list[Replicate], generation: int,
+                 lock: runfolder.FolderLock, provenance: dict) -> None:
         self.config, self.arena, self.store = config, arena, store
-        self.world, self.replicates, self.generation = world, replicates, generation
+        self.world, self.ids, self.replicates = world, ids, replicates
+        self.generation = generation
         self.spec = network_spec(config)
         self.layout = ChromosomeLayout(self.spec.total_bits)
         self._lock, self._provenance = lock, provenance
 
     @classmethod
     def start(cls, config: Config, out: Path, force: bool = False,
-              provenance: dict | None = None) -> Run:
+              provenance: dict | None = None, replicates: Sequence[int] | None = None) -> Run:
         """A new run writing into `out` (refused if `out` holds a run, unless `force`).
 
-        Everything is built and checked (arena, placement, output path) before the folder
-        is touched, so a refused run leaves an existing one exactly as it was.
+        `replicates` picks which of the config's replicates to run (all by default); each
+        replicate's records are the same whichever others run beside it. Everything is
+        built and checked (arena, placement, output path) before the folder is touched, so
+        a refused run leaves an existing one exactly as it was.
         """
+        ids = replicate_ids(config, replicates)
         out = Path(out)
         runfolder.check_out(out)
         store_path = out / STORE_NAME
@@ -196,8 +212,8 @@ class Run:
             raise RunError(f"{out} already holds a run; use --force to overwrite it, "
                            f"or `embevo resume {out}` to continue it")
         arena = load_arena(config.world.arena, config.population.robots)
-        replicates = [new_replicate(config, b) for b in range(config.experiment.replicates)]
-        world = new_world(config, arena)
+        population = [new_replicate(config, b) for b in ids]
+        world = new_world(config, arena, ids)
         out.mkdir(parents=True, exist_ok=True)
         lock = runfolder.FolderLock(out)
         try:
@@ -209,11 +225,12 @@ class Run:
             runfolder.write_config(out, config, layout)
             record = runfolder.begin_session(out, provenance or _default_provenance(config))
             store = Store.create(store_path, {"config": config.model_dump(mode="json"),
-                                              "arena": layout, "embevo": __version__})
+                                              "arena": layout, "embevo": __version__,
+                                              "replicates": list(ids)})
         except BaseException:
             lock.release()
             raise
-        return cls(config, arena, store, world, replicates, 0, lock, record)
+        return cls(config, arena, store, world, ids, population, 0, lock, record)
 
     @classmethod
     def resume(cls, out: Path) -> Run:
@@ -233,11 +250,11 @@ class Run:
         except BaseException:
             lock.release()
             raise
-        config, arena, world, replicates, generation, layout = parts
+        config, arena, world, ids, replicates, generation, layout = parts
         if not (out / runfolder.CONFIG_NAME).exists():
             runfolder.write_config(out, config, layout)
         record = runfolder.begin_session(out)
-        return cls(config, arena, store, world, replicates, generation, lock, record)
+        return cls(config, arena, store, world, ids, replicates, generation, lock, record)
 
     @staticmethod
     def _rebuild(store: Store) -> tuple:
@@ -248,8 +265,12 @@ class Run:
         except ConfigError as error:
             raise RunError(f"{error} (the stored config)") from None
         arena = build_arena(meta["arena"], str(store.path), config.population.robots)
-        world = new_world(config, arena)
-        replicates = [new_replicate(config, b) for b in range(config.experiment.replicates)]
+        try:
+            ids = replicate_ids(config, meta.get("replicates"))
+        except ValueError as error:
+            raise RunError(f"{store.path}: {error}") from None
+        world = new_world(config, arena, ids)
+        replicates = [new_replicate(config, b) for b in ids]
         saved = store.checkpoint()
         generation = 0
         if saved is not None:
@@ -266,7 +287,7 @@ class Run:
                 raise RunError(f"{store.path}: {error}") from None
             except (KeyError, TypeError, ValueError) as error:
                 raise RunError(f"{store.path}: the checkpoint is damaged ({error})") from None
-        return config, arena, world, replicates, generation, meta["arena"]
+        return config, arena, world, ids, replicates, generation, meta["arena"]
 
     @property
     def out(self) -> Path:
@@ -289,14 +310,14 @@ class Run:
         g = self.generation
         season = self._working_season(g)
         robots, seasons, frames, lengths = [], [], [], []
-        for b, rep in enumerate(self.replicates):
+        for k, (b, rep) in enumerate(zip(self.ids, self.replicates, strict=True)):
             evaluated = [r.chromosome.copy() for r in rep.robots]
-            length, fitness = self._mating_season(g, b, rep, season)
+            length, fitness = self._mating_season(g, k, rep, season)
             lengths.append(length)
             seasons.append(self._season_record(g, b, rep, length))
             frames += self._frame_records(g, b, rep)
             rep.medium.settle()
-            robots += self._robot_records(g, b, rep, season, fitness, evaluated)
+            robots += self._robot_records(g, k, b, rep, season, fitness, evaluated)
         self.store.write_generation(g, robots, seasons, frames, self._trajectories(g, season),
                                     self._checkpoint())
         self.generation = g + 1
@@ -318,15 +339,16 @@ class Run:
                            for r in rep.robots])
         self.world.configure(np.stack(tables), np.array(enabled), np.array(levels))
         record = self.config.record
-        watched = tuple(sorted(set(record.trajectory_replicates)))
+        watched = tuple(k for k, b in enumerate(self.ids) if b in record.trajectory_replicates)
         recording = Recording(record.trajectory_every, watched) if watched else None
         return self.world.working_season(self.config.season.seconds, recording)
 
-    def _mating_season(self, g: int, b: int, rep: Replicate,
+    def _mating_season(self, g: int, k: int, rep: Replicate,
                        season: SeasonResult) -> tuple[float, dict[int, int]]:
-        """Replicate b's mating season on its radio: (length in s, fitness by robot id)."""
+        """The mating season of the replicate in arena k, on its radio: (length in s,
+        fitness by robot id)."""
         rep.medium.advance(self.config.season.seconds)
-        fitness = {r.robot_id: int(season.fitness[b, r.robot_id - 1]) for r in rep.robots}
+        fitness = {r.robot_id: int(season.fitness[k, r.robot_id - 1]) for r in rep.robots}
         return run_mating_season([r.evolution for r in rep.robots], rep.medium, g,
                                  fitness), fitness
 
@@ -348,7 +370,7 @@ class Run:
                                     heard.damaged, heard.data))
         return rows
 
-    def _robot_records(self, g: int, b: int, rep: Replicate, season: SeasonResult,
+    def _robot_records(self, g: int, k: int, b: int, rep: Replicate, season: SeasonResult,
                        fitness: dict[int, int],
                        evaluated: list[np.ndarray]) -> list[RobotRecord]:
         """Each robot's row (what it did, what it became), then its reconfiguration."""
@@ -364,19 +386,18 @@ class Run:
                 outcome.role if outcome else "dead",
                 outcome.partner if outcome else None,
                 pack_bits(chromosome), pack_bits(control.marked),
-                int(season.collisions[b, i]), float(season.distance[b, i])))
+                int(season.collisions[k, i]), float(season.distance[k, i])))
             control.outcomes.clear()
             robot.reconfigure()
         return rows
 
-    @staticmethod
-    def _trajectories(g: int, season: SeasonResult) -> list[tuple[int, int, int, bytes]]:
+    def _trajectories(self, g: int, season: SeasonResult) -> list[tuple[int, int, int, bytes]]:
         t = season.trajectory
         if t is None:
             return []
-        return [(b, g, t.every, arrays_to_bytes(pose=t.pose[k], command=t.command[k],
-                                                touching=t.touching[k]))
-                for k, b in enumerate(t.arenas)]
+        return [(self.ids[k], g, t.every, arrays_to_bytes(pose=t.pose[n], command=t.command[n],
+                                                          touching=t.touching[n]))
+                for n, k in enumerate(t.arenas)]
 
     def _checkpoint(self) -> bytes:
         return pack_checkpoint(self.world.state(), [rep.state() for rep in self.replicates])

@@ -118,6 +118,25 @@ def bytes_to_arrays(data: bytes) -> dict[str, np.ndarray]:
         return {name: npz[name] for name in npz.files}
 
 
+def check_measure(column: str) -> str:
+    """`column` if it is a per-robot measure of the robots table."""
+    if column not in ROBOT_MEASURES:
+        raise ValueError(f"unknown measure {column!r}; allowed: {', '.join(ROBOT_MEASURES)}")
+    return column
+
+
+def measure_table(rows: Sequence[tuple]) -> np.ndarray:
+    """(generations, robots) from rows of (generation, robot, role, value), NaN for the
+    dead and for what is missing."""
+    if not rows:
+        return np.zeros((0, 0))
+    out = np.full((max(r[0] for r in rows) + 1, max(r[1] for r in rows)), np.nan)
+    for g, robot, role, value in rows:
+        if role != "dead":
+            out[g, robot - 1] = value
+    return out
+
+
 def _ro_uri(path: Path, immutable: bool = False) -> str:
     return f"{path.resolve().as_uri()}?mode=ro{'&immutable=1' if immutable else ''}"
 
@@ -278,17 +297,9 @@ class Store:
     def per_robot(self, replicate: int, column: str) -> np.ndarray:
         """(generations, robots) of one robots-table column of one replicate, as float,
         NaN where the robot was dead: a dead robot's supervisor scores nobody."""
-        if column not in ROBOT_MEASURES:
-            raise ValueError(f"unknown measure {column!r}; allowed: {', '.join(ROBOT_MEASURES)}")
-        rows = self.query(f"SELECT generation, robot, role, {column} FROM robots "
-                          "WHERE replicate = ? ORDER BY generation, robot", (replicate,))
-        if not rows:
-            return np.zeros((0, 0))
-        out = np.full((max(r[0] for r in rows) + 1, max(r[1] for r in rows)), np.nan)
-        for g, robot, role, value in rows:
-            if role != "dead":
-                out[g, robot - 1] = value
-        return out
+        return measure_table(self.query(
+            f"SELECT generation, robot, role, {check_measure(column)} FROM robots "
+            "WHERE replicate = ? ORDER BY generation, robot", (replicate,)))
 
     def fitness(self, replicate: int) -> np.ndarray:
         """(generations, robots) fitness of one replicate, NaN for dead robots."""

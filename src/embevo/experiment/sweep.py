@@ -1,0 +1,384 @@
+"""Sweeps: a grid of settings x replicates, run as Dask tasks (dask.distributed).
+
+A sweep is presets x the product of grid values (config field paths, such as
+`evolution.mutation_rate = [0.01, 0.03]`) x N replicates. Every grid point's config is
+built and validated before anything runs. A task is a batch of replicates of one grid
+point, run together on the batch world by `run_task` on any worker; the replicates'
+records do not depend on the batch or the worker (replicate b is always child b of the
+experiment seed). The driver, the only writer, puts each finished task's records into the
+sweep's store in one transaction, so a killed sweep resumes with only what is missing.
+
+Dask is the engine: a LocalCluster on 127.0.0.1 (processes, one thread each) by default,
+or an existing scheduler; a task whose worker dies is re-run by Dask, a task that raises
+is retried by Dask (`retries`). embevo keeps no queue of its own.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import itertools
+import math
+import os
+import tempfile
+import tomllib
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Annotated
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from embevo import __version__
+from embevo.experiment import runfolder
+from embevo.experiment.config import Config, ConfigError, load_config, parse_config
+from embevo.experiment.runner import Run
+from embevo.monitor.store import STORE_NAME, Store
+from embevo.monitor.sweep_store import SWEEP_STORE_NAME, PointRecord, SweepStore
+from embevo.tomlfiles import read_toml
+
+SPEC_NAME = "sweep.toml"
+TASKS_PER_WORKER = 4
+"""Tasks a worker gets on average: enough to keep every worker busy to the end."""
+RETRIES = 2
+"""Times Dask re-runs a task that raised (a dead worker's tasks are re-run anyway)."""
+
+
+class SweepError(ValueError):
+    """A sweep that cannot be run; the message is one line naming what is wrong."""
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True, allow_inf_nan=False)
+
+
+class SweepSection(_Strict):
+    name: Annotated[str, Field(min_length=1, max_length=100, pattern=r"^[A-Za-z0-9._-]+$")] = (
+        "sweep")
+    presets: Annotated[list[str], Field(min_length=1)]
+    replicates: Annotated[int, Field(ge=1, le=1024)]
+    generations: Annotated[int | None, Field(ge=1, le=100_000)] = None
+    seed: Annotated[int | None, Field(ge=0)] = None
+
+
+class StudyFile(_Strict):
+    """A sweep as a reviewable TOML file: `[sweep]` and `[grid]`."""
+
+    sweep: SweepSection
+    grid: dict[str, Annotated[list, Field(min_length=1)]] = {}
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """What a sweep runs: presets (names or config paths), grid, replicates."""
+
+    name: str
+    presets: tuple[str, ...]
+    grid: tuple[tuple[str, tuple[object, ...]], ...]
+    replicates: int
+    generations: int | None = None
+    seed: int | None = None
+
+    def as_data(self) -> dict:
+        data: dict = {"sweep": {"name": self.name, "presets": list(self.presets),
+                                "replicates": self.replicates},
+                      "grid": {path: list(values) for path, values in self.grid}}
+        for key in ("generations", "seed"):
+            if getattr(self, key) is not None:
+                data["sweep"][key] = getattr(self, key)
+        return data
+
+
+def study_from_data(data: dict, source: str, folder: Path | None = None) -> SweepSpec:
+    """The sweep of a parsed study file; config paths in it are taken from `folder`."""
+    try:
+        study = StudyFile.model_validate(data)
+    except ValidationError as error:
+        first = error.errors()[0]
+        where = ".".join(str(p) for p in first["loc"])
+        message = first["msg"].removeprefix("Value error, ")
+        raise SweepError(f"{source}: {where}: {message}") from None
+    presets = tuple(str(folder / p) if folder and p.endswith(".toml")
+                    and not Path(p).is_absolute() else p for p in study.sweep.presets)
+    s = study.sweep
+    return SweepSpec(s.name, presets, tuple((k, tuple(v)) for k, v in study.grid.items()),
+                     s.replicates, s.generations, s.seed)
+
+
+def load_study(path: Path) -> SweepSpec:
+    """The sweep of a study file (`[sweep]` and `[grid]`)."""
+    return study_from_data(read_toml(path, SweepError), str(path), path.parent)
+
+
+def is_study(path: str) -> bool:
+    """Whether `path` names a study file (a TOML file with a `[sweep]` table)."""
+    candidate = Path(path)
+    if candidate.suffix != ".toml" or not candidate.is_file():
+        return False
+    try:
+        return "sweep" in read_toml(candidate, SweepError)
+    except SweepError:
+        return False
+
+
+def parse_value(text: str) -> object:
+    """A grid value from the command line: a TOML value (0.01, true, "x"), else a string."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except (tomllib.TOMLDecodeError, RecursionError):
+        return text
+
+
+def parse_grid(option: str) -> tuple[str, tuple[object, ...]]:
+    """`PATH=V1,V2,...` as (path, values)."""
+    path, sep, values = option.partition("=")
+    if not sep or not path.strip() or not values.strip():
+        raise SweepError(f"--grid {option!r}: expected PATH=V1,V2 (for example "
+                         "evolution.mutation_rate=0.01,0.03)")
+    return path.strip(), tuple(parse_value(v.strip()) for v in values.split(","))
+
+
+def set_path(data: dict, path: str, value: object) -> dict:
+    """`data` with the config field at dotted `path` set to `value`."""
+    parts = path.split(".")
+    node = data
+    for i, part in enumerate(parts[:-1]):
+        child = node.get(part)
+        if not isinstance(child, dict):
+            known = ", ".join(k for k, v in node.items() if isinstance(v, dict))
+            raise SweepError(f"grid path {path!r}: no section {'.'.join(parts[:i + 1])!r}; "
+                             f"sections: {known}")
+        node = child
+    if parts[-1] not in node:
+        raise SweepError(f"grid path {path!r}: no field {parts[-1]!r} in "
+                         f"[{'.'.join(parts[:-1]) or 'config'}]; fields: {', '.join(node)}")
+    node[parts[-1]] = value
+    return data
+
+
+@dataclass(frozen=True)
+class GridPoint:
+    """One setting of a sweep: a preset and the grid values applied to it."""
+
+    point: int
+    preset: str
+    overrides: tuple[tuple[str, object], ...]
+    config: Config
+
+    @property
+    def label(self) -> str:
+        return " ".join([Path(self.preset).stem if self.preset.endswith(".toml")
+                         else self.preset, *(f"{k}={v}" for k, v in self.overrides)])
+
+    def record(self) -> PointRecord:
+        return PointRecord(self.point, self.label, self.preset, dict(self.overrides),
+                           self.config.model_dump(mode="json"))
+
+
+def grid_points(spec: SweepSpec) -> list[GridPoint]:
+    """Every grid point's config, validated; the first problem raises, naming it."""
+    points = []
+    paths = [path for path, _ in spec.grid]
+    if len(set(paths)) != len(paths):
+        raise SweepError(f"a grid path is given twice: {', '.join(paths)}")
+    for preset in spec.presets:
+        base = load_config(preset).model_dump(mode="json")
+        for values in itertools.product(*(v for _, v in spec.grid)):
+            data = {k: dict(v) if isinstance(v, dict) else v for k, v in base.items()}
+            data["experiment"] = {**data["experiment"], "replicates": spec.replicates}
+            for key in ("generations", "seed"):
+                if getattr(spec, key) is not None:
+                    data["experiment"][key] = getattr(spec, key)
+            overrides = tuple(zip(paths, values, strict=True))
+            for path, value in overrides:
+                set_path(data, path, value)
+            where = " ".join(f"{k}={v}" for k, v in overrides)
+            config = parse_config(data, f"{preset}{' ' + where if where else ''}")
+            points.append(GridPoint(len(points), preset, overrides, config))
+    return points
+
+
+@dataclass(frozen=True)
+class Task:
+    """A batch of replicates of one grid point."""
+
+    point: int
+    replicates: tuple[int, ...]
+
+    @property
+    def key(self) -> str:
+        return f"embevo-point{self.point}-replicate{self.replicates[0]}"
+
+
+def batch_size(points: int, replicates: int, workers: int) -> int:
+    """Replicates per task: about `TASKS_PER_WORKER` tasks a worker, never more than one
+    grid point's replicates."""
+    return max(1, min(replicates, math.ceil(points * replicates
+                                             / (TASKS_PER_WORKER * max(1, workers)))))
+
+
+def plan_tasks(points: int, replicates: int, workers: int) -> list[Task]:
+    """Every task of a sweep, grid point after grid point."""
+    size = batch_size(points, replicates, workers)
+    return [Task(p, tuple(range(first, min(first + size, replicates))))
+            for p in range(points) for first in range(0, replicates, size)]
+
+
+def run_task(config: dict, replicates: Sequence[int], threads: int | None = None) -> dict:
+    """Run `replicates` of `config` to the end (on a worker) and return their records as
+    plain rows by table, replicate ids as in a run of all of them."""
+    if threads:
+        import numba
+
+        numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
+    with tempfile.TemporaryDirectory(prefix="embevo-task-") as tmp:
+        run = Run.start(parse_config(config), Path(tmp) / "run", replicates=replicates)
+        try:
+            run.run()
+        finally:
+            run.close()
+        store = Store.open_readonly(Path(tmp) / "run" / STORE_NAME)
+        try:
+            return {"robots": store.robot_rows(), "seasons": store.season_rows(),
+                    "frames": store.frame_rows(), "trajectories": store.trajectory_rows()}
+        finally:
+            store.close()
+
+
+@dataclass(frozen=True)
+class TaskDone:
+    """What a progress display hears after each finished task."""
+
+    task: Task
+    label: str
+    replicates_done: int
+    replicates_total: int
+
+
+@contextlib.contextmanager
+def dask_client(scheduler: str | None, workers: int | None,
+                dashboard: bool) -> Iterator[tuple[object, int]]:
+    """(client, workers): an existing cluster at `scheduler`, or a LocalCluster on
+    127.0.0.1 with `workers` processes (one thread each) that is stopped afterwards."""
+    import logging
+
+    from distributed import Client, LocalCluster
+
+    if scheduler:
+        try:
+            client = Client(scheduler, timeout="20s")
+        except (OSError, TimeoutError) as error:
+            raise SweepError(f"cannot reach the Dask scheduler at {scheduler}: {error}") from None
+        with client:
+            yield client, max(1, len(client.scheduler_info().get("workers", {})))
+        return
+    count = workers or max(1, os.cpu_count() or 1)
+    cluster = LocalCluster(n_workers=count, threads_per_worker=1, processes=True,
+                           host="127.0.0.1", dashboard_address=":8787" if dashboard else None,
+                           silence_logs=logging.ERROR)
+    try:
+        with Client(cluster) as client:
+            yield client, count
+    finally:
+        cluster.close()
+
+
+class Sweep:
+    """A sweep into one folder: its spec, grid points, store and lock."""
+
+    def __init__(self, spec: SweepSpec, points: list[GridPoint], store: SweepStore,
+                 lock: runfolder.FolderLock) -> None:
+        self.spec, self.points, self.store, self._lock = spec, points, store, lock
+
+    @property
+    def out(self) -> Path:
+        return self.store.path.parent
+
+    @classmethod
+    def start(cls, spec: SweepSpec, out: Path, force: bool = False) -> Sweep:
+        """A new sweep in `out`; everything is validated before the folder is touched."""
+        points = grid_points(spec)
+        out = Path(out)
+        runfolder.check_out(out)
+        path = out / SWEEP_STORE_NAME
+        if path.exists() and not force:
+            raise SweepError(f"{out} already holds a sweep; use --force to overwrite it, or "
+                             f"`embevo sweep --resume {out}` to finish it")
+        out.mkdir(parents=True, exist_ok=True)
+        lock = runfolder.FolderLock(out)
+        try:
+            for name in (SWEEP_STORE_NAME, f"{SWEEP_STORE_NAME}-wal",
+                         f"{SWEEP_STORE_NAME}-shm"):
+                (out / name).unlink(missing_ok=True)
+            import tomli_w
+
+            (out / SPEC_NAME).write_text(
+                "# The sweep as run: `embevo sweep THIS_FILE` runs it again.\n\n"
+                + tomli_w.dumps(spec.as_data()), encoding="utf-8")
+            store = SweepStore.create(path, {"spec": spec.as_data(), "embevo": __version__},
+                                      [p.record() for p in points])
+        except BaseException:
+            lock.release()
+            raise
+        return cls(spec, points, store, lock)
+
+    @classmethod
+    def resume(cls, out: Path) -> Sweep:
+        """The sweep in `out`, to run what it is missing."""
+        out = Path(out)
+        lock = runfolder.FolderLock(out) if out.is_dir() else None
+        if lock is None:
+            raise SweepError(f"{out} holds no sweep (not a folder)")
+        try:
+            store = SweepStore.open(out / SWEEP_STORE_NAME)
+            try:
+                spec = study_from_data(store.meta()["spec"], str(store.path))
+                points = [GridPoint(p.point, p.preset, tuple(p.overrides.items()),
+                                    parse_config(p.config, f"{store.path} point {p.point}"))
+                          for p in store.points()]
+            except (KeyError, ConfigError) as error:
+                store.close()
+                raise SweepError(f"{store.path}: its sweep cannot be rebuilt ({error})") from None
+        except BaseException:
+            lock.release()
+            raise
+        return cls(spec, points, store, lock)
+
+    def missing(self, workers: int) -> list[Task]:
+        """The tasks whose records are not in the store yet, batched for `workers`."""
+        recorded = self.store.recorded()
+        missing = [(p.point, b) for p in self.points for b in range(self.spec.replicates)
+                   if (p.point, b) not in recorded]
+        size = batch_size(len(self.points), self.spec.replicates, workers)
+        tasks = []
+        for point, group in itertools.groupby(missing, key=lambda pb: pb[0]):
+            ids = [b for _, b in group]
+            tasks += [Task(point, tuple(ids[i:i + size])) for i in range(0, len(ids), size)]
+        return tasks
+
+    def run(self, client, workers: int, threads: int | None,
+            progress: Callable[[TaskDone], None] | None = None) -> None:
+        """Submit every missing task and record each as it finishes."""
+        from distributed import as_completed
+
+        tasks = self.missing(workers)
+        total = len(self.points) * self.spec.replicates
+        done = total - sum(len(t.replicates) for t in tasks)
+        futures = {client.submit(run_task, self.points[t.point].config.model_dump(mode="json"),
+                                 list(t.replicates), threads, key=t.key, pure=False,
+                                 retries=RETRIES): t for t in tasks}
+        try:
+            for future in as_completed(futures):
+                task = futures[future]
+                self.store.write_task(task.point, task.replicates, future.result())
+                done += len(task.replicates)
+                if progress:
+                    progress(TaskDone(task, self.points[task.point].label, done, total))
+        finally:
+            for future in futures:
+                future.cancel()
+
+    def close(self) -> None:
+        try:
+            self.store.close()
+        finally:
+            self._lock.release()

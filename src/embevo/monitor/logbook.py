@@ -1,0 +1,56 @@
+"""The per-generation logbook of a run or a sweep: the table a user loads into pandas.
+
+One row per (grid point, replicate, generation): the population's fitness average, std,
+min, max and best (the best robot's fitness, the figures' BestRob), and the mean distance
+(m) and collisions per live robot in that working season. Dead robots count nowhere.
+"""
+
+from __future__ import annotations
+
+import csv
+import warnings
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+
+COLUMNS = ("point", "label", "replicate", "generation", "robots", "average", "std", "min",
+           "max", "best", "distance", "collisions")
+
+
+def logbook_rows(store, point: int | None = None, label: str = "") -> Iterator[tuple]:
+    """The logbook rows of a run store or of one grid point's view."""
+    for b in store.replicates():
+        fitness = store.per_robot(b, "fitness")
+        distance = store.per_robot(b, "distance")
+        collisions = store.per_robot(b, "collisions")
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            for g in range(len(fitness)):
+                live = np.isfinite(fitness[g])
+                f = fitness[g][live]
+                yield (point, label, b, g + 1, int(live.sum()),
+                       *(float(x) if len(f) else None for x in
+                         (f.mean(), f.std(), f.min(), f.max(), f.max())),
+                       float(np.nanmean(distance[g])) if len(f) else None,
+                       float(np.nanmean(collisions[g])) if len(f) else None)
+
+
+def write_logbook(rows: list[tuple], path: Path, form: str) -> Path:
+    """Write `rows` as CSV or Parquet at `path`."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if form == "csv":
+        with path.open("w", newline="", encoding="utf-8") as handle:
+            writer = csv.writer(handle)
+            writer.writerow(COLUMNS)
+            writer.writerows(rows)
+        return path
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    columns = list(zip(*rows, strict=True)) if rows else [[] for _ in COLUMNS]
+    types = [pa.int64(), pa.string(), pa.int64(), pa.int64(), pa.int64(), *[pa.float64()] * 7]
+    table = pa.table({name: pa.array(list(values), type=kind)
+                      for name, values, kind in zip(COLUMNS, columns, types, strict=True)})
+    pq.write_table(table, path)
+    return path

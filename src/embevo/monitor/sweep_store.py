@@ -1,0 +1,210 @@
+"""The record of a sweep: one SQLite file for every grid point and replicate.
+
+The tables are a run store's (`robots`, `seasons`, `frames`, `trajectories`) with a leading
+`point` column, plus `points` (each grid point's label and resolved config) and `tasks`
+(which batches of replicates are recorded). A task's rows and its `tasks` row are one
+transaction, so a killed sweep holds whole tasks only and resumes with what is missing.
+`PointView` shows one grid point with the reading methods of a run store, so the
+statistics and figures of runs work on it unchanged.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import sqlite3
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from embevo.monitor.store import StoreError, check_measure, measure_table
+
+SWEEP_STORE_NAME = "sweep.sqlite"
+
+SCHEMA = """
+CREATE TABLE meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
+CREATE TABLE points (point INTEGER PRIMARY KEY, label TEXT NOT NULL, preset TEXT NOT NULL,
+    overrides TEXT NOT NULL, config TEXT NOT NULL);
+CREATE TABLE tasks (point INTEGER, first INTEGER, replicates TEXT NOT NULL,
+    PRIMARY KEY (point, first));
+CREATE TABLE robots (
+    point INTEGER, replicate INTEGER, generation INTEGER, robot INTEGER,
+    fitness INTEGER, score REAL, role TEXT, partner INTEGER,
+    chromosome BLOB, mask BLOB, collisions INTEGER, distance REAL,
+    PRIMARY KEY (point, replicate, generation, robot));
+CREATE TABLE seasons (
+    point INTEGER, replicate INTEGER, generation INTEGER, mating_seconds REAL,
+    frames_sent INTEGER, frames_collided INTEGER, frames_lost INTEGER,
+    frames_damaged INTEGER, PRIMARY KEY (point, replicate, generation));
+CREATE TABLE frames (
+    point INTEGER, replicate INTEGER, generation INTEGER, idx INTEGER, time REAL,
+    source INTEGER, kind TEXT, damaged INTEGER, data BLOB,
+    PRIMARY KEY (point, replicate, generation, idx));
+CREATE TABLE trajectories (
+    point INTEGER, replicate INTEGER, generation INTEGER, every INTEGER, data BLOB,
+    PRIMARY KEY (point, replicate, generation));
+"""
+RECORD_TABLES = ("robots", "seasons", "frames", "trajectories")
+
+
+@dataclass(frozen=True)
+class PointRecord:
+    """A grid point as the store keeps it."""
+
+    point: int
+    label: str
+    preset: str
+    overrides: dict[str, object]
+    config: dict
+
+
+class SweepStore:
+    """A sweep's SQLite record; one writer (the sweep's driver), any number of readers."""
+
+    def __init__(self, path: Path, db: sqlite3.Connection, readonly: bool) -> None:
+        self.path, self._db, self.readonly = Path(path), db, readonly
+
+    @contextlib.contextmanager
+    def _guard(self, doing: str) -> Iterator[None]:
+        try:
+            yield
+        except sqlite3.DatabaseError as error:
+            raise StoreError(f"{self.path}: cannot {doing}: {error}") from None
+
+    @classmethod
+    def create(cls, path: Path, meta: dict[str, object],
+               points: Sequence[PointRecord]) -> SweepStore:
+        """A new store holding the sweep's meta and grid points, made whole or not at all."""
+        path = Path(path)
+        partial = path.with_name(path.name + ".partial")
+        partial.unlink(missing_ok=True)
+        try:
+            db = sqlite3.connect(partial)
+            with db:
+                db.executescript(SCHEMA)
+                db.executemany("INSERT INTO meta VALUES (?, ?)",
+                               [(k, json.dumps(v)) for k, v in meta.items()])
+                db.executemany("INSERT INTO points VALUES (?, ?, ?, ?, ?)",
+                               [(p.point, p.label, p.preset, json.dumps(p.overrides),
+                                 json.dumps(p.config)) for p in points])
+            db.close()
+            os.replace(partial, path)
+        except sqlite3.DatabaseError as error:
+            partial.unlink(missing_ok=True)
+            raise StoreError(f"{path}: cannot create the sweep store: {error}") from None
+        return cls.open(path)
+
+    @classmethod
+    def open(cls, path: Path) -> SweepStore:
+        """The store at `path`, for writing."""
+        store = cls._connect(Path(path), readonly=False)
+        with store._guard("open it for writing"):
+            verdict = store._db.execute("PRAGMA quick_check(1)").fetchone()[0]
+            if verdict != "ok":
+                store._db.close()
+                raise StoreError(f"{path}: damaged records ({' '.join(verdict.split())})")
+            store._db.execute("PRAGMA journal_mode=WAL")
+        return store
+
+    @classmethod
+    def open_readonly(cls, path: Path) -> SweepStore:
+        """The store at `path`, read-only."""
+        return cls._connect(Path(path), readonly=True)
+
+    @classmethod
+    def _connect(cls, path: Path, readonly: bool) -> SweepStore:
+        if not path.is_file():
+            raise StoreError(f"{path.parent} holds no sweep ({path.name} is missing)")
+        uri = f"{path.resolve().as_uri()}?mode=ro" if readonly else str(path)
+        try:
+            db = sqlite3.connect(uri, uri=readonly)
+            tables = {name for (name,) in db.execute(
+                "SELECT name FROM sqlite_master WHERE type = 'table'")}
+        except sqlite3.DatabaseError as error:
+            raise StoreError(f"{path}: not a readable sweep store: {error}") from None
+        if not {"meta", "points", "tasks", *RECORD_TABLES} <= tables:
+            db.close()
+            raise StoreError(f"{path}: not an embevo sweep store")
+        return cls(path, db, readonly)
+
+    def close(self) -> None:
+        if not self.readonly:
+            with contextlib.suppress(sqlite3.DatabaseError):
+                self._db.execute("PRAGMA journal_mode=DELETE")
+        self._db.close()
+
+    def query(self, sql: str, args: Sequence[object] = ()) -> list[tuple]:
+        with self._guard("read its records"):
+            return self._db.execute(sql, args).fetchall()
+
+    def meta(self) -> dict[str, object]:
+        rows = self.query("SELECT key, value FROM meta")
+        try:
+            return {k: json.loads(v) for k, v in rows}
+        except (TypeError, ValueError):
+            raise StoreError(f"{self.path}: its meta is damaged (not JSON)") from None
+
+    def points(self) -> list[PointRecord]:
+        rows = self.query("SELECT point, label, preset, overrides, config FROM points "
+                          "ORDER BY point")
+        try:
+            return [PointRecord(p, label, preset, json.loads(o), json.loads(c))
+                    for p, label, preset, o, c in rows]
+        except (TypeError, ValueError):
+            raise StoreError(f"{self.path}: its grid points are damaged (not JSON)") from None
+
+    def recorded(self) -> set[tuple[int, int]]:
+        """(point, replicate) of every replicate whose records are in."""
+        rows = self.query("SELECT point, replicates FROM tasks")
+        try:
+            return {(p, int(b)) for p, ids in rows for b in json.loads(ids)}
+        except (TypeError, ValueError):
+            raise StoreError(f"{self.path}: its task list is damaged") from None
+
+    def write_task(self, point: int, replicates: Sequence[int],
+                   rows: dict[str, list[tuple]]) -> None:
+        """A finished task's records (run-store rows, without the point) and its mark."""
+        with self._guard(f"write grid point {point}"), self._db:
+            for table in RECORD_TABLES:
+                found = rows.get(table, [])
+                if found:
+                    marks = ",".join("?" * (len(found[0]) + 1))
+                    self._db.executemany(f"INSERT INTO {table} VALUES ({marks})",
+                                         [(point, *row) for row in found])
+            self._db.execute("INSERT INTO tasks VALUES (?, ?, ?)",
+                             (point, min(replicates), json.dumps(list(replicates))))
+
+    def rows(self, table: str, point: int | None = None) -> list[tuple]:
+        """Every row of a record table (of one grid point), in key order."""
+        if table not in RECORD_TABLES:
+            raise ValueError(f"unknown table {table!r}")
+        where, args = ("", ()) if point is None else (" WHERE point = ?", (point,))
+        return self.query(f"SELECT * FROM {table}{where} ORDER BY 1, 2, 3, 4", args)
+
+    def view(self, point: int) -> PointView:
+        return PointView(self, point)
+
+
+class PointView:
+    """One grid point of a sweep, read like a run store (for statistics and figures)."""
+
+    def __init__(self, store: SweepStore, point: int) -> None:
+        self.store, self.point = store, point
+        self.path = store.path
+
+    def replicates(self) -> list[int]:
+        return [r for (r,) in self.store.query(
+            "SELECT DISTINCT replicate FROM robots WHERE point = ? ORDER BY replicate",
+            (self.point,))]
+
+    def per_robot(self, replicate: int, column: str) -> np.ndarray:
+        return measure_table(self.store.query(
+            f"SELECT generation, robot, role, {check_measure(column)} FROM robots "
+            "WHERE point = ? AND replicate = ? ORDER BY generation, robot",
+            (self.point, replicate)))
+
+    def fitness(self, replicate: int) -> np.ndarray:
+        return self.per_robot(replicate, "fitness")
