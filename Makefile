@@ -27,6 +27,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/core.py
 	$(BIN)/python benchmarks/sim_throughput.py
 	$(BIN)/python benchmarks/experiment.py
+	$(BIN)/python benchmarks/sweep.py
 
 clean:
 	rm -rf $(VENV) results .pytest_cache

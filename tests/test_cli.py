@@ -5,7 +5,8 @@ from typer.testing import CliRunner
 from embevo.cli import app
 from embevo.experiment.config import preset_files
 
-COMMANDS = ["run", "resume", "plot", "animate", "report", "experiments", "arenas", "version"]
+COMMANDS = ["run", "resume", "sweep", "plot", "animate", "report", "export", "experiments",
+            "arenas", "version"]
 
 
 def test_the_list_of_commands_is_complete():

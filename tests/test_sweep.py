@@ -6,6 +6,7 @@ scipy's; the logbook is the records."""
 from __future__ import annotations
 
 import csv
+import json
 import signal
 import socket
 import subprocess
@@ -220,6 +221,10 @@ def test_an_interrupted_sweep_resumes_to_the_same_store(tmp_path, how):
                - int(line.split("replicates ")[1].split()[0].split("..")[0]) + 1
                for line in done_lines) == 8 - len(kept)
     assert sweep_records(out) == sweep_records(whole)
+    sessions = json.loads((out / "run.json").read_text())["sessions"]
+    assert sessions[-1]["outcome"] == "finished"
+    if how == signal.SIGINT:
+        assert sessions[0]["outcome"] == "interrupted"
 
 
 BAD_SWEEPS = [
@@ -282,6 +287,9 @@ def test_report_compares_and_export_equals_the_records(tmp_path):
     assert subprocess.run([*EMBEVO, "sweep", str(path), "--replicates", "3", "--grid", RATES,
                            "--workers", "1", "--out", str(out)], capture_output=True,
                           timeout=600).returncode == 0
+    (session,) = json.loads((out / "run.json").read_text())["sessions"]
+    assert session["outcome"] == "finished" and session["replicates_done"] == 6
+    assert "[grid]" in (out / "sweep.toml").read_text()
     table = embevo("report", out, "--markdown")
     assert table.code == 0
     assert [line.split("|")[1].strip() for line in table.out.splitlines()[2:]] == [

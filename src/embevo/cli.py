@@ -303,15 +303,15 @@ def carry_out_sweep(active, scheduler: str | None, workers: int | None,
 
                     active.run(client, count, threads, show)
     except KeyboardInterrupt:
-        active.close()
+        active.close("interrupted")
         log(f"interrupted: every finished task is kept; continue with "
             f"`embevo sweep --resume {active.out}`")
         raise typer.Exit(130) from None
     except (SweepError, StoreError) as error:
-        active.close()
+        active.close("failed")
         fail(f"{error}; finished tasks are kept: `embevo sweep --resume {active.out}`")
     except BaseException:
-        active.close()
+        active.close("crashed")
         raise
     active.close()
     typer.echo(f"records: {active.store.path}")

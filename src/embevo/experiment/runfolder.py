@@ -134,9 +134,10 @@ def begin_session(out: Path, record: dict | None = None) -> dict:
     return record
 
 
-def end_session(out: Path, record: dict, outcome: str, generations: int) -> None:
-    """Close this process's session in `run.json` with its outcome."""
-    record["sessions"][-1].update(ended=_now(), outcome=outcome, generations_done=generations)
+def end_session(out: Path, record: dict, outcome: str, done: int,
+                what: str = "generations_done") -> None:
+    """Close this process's session in `run.json` with its outcome and how much is done."""
+    record["sessions"][-1].update(ended=_now(), outcome=outcome, **{what: done})
     with contextlib.suppress(OSError):
         _atomic_write(out / PROVENANCE_NAME, json.dumps(record, indent=2))
 

@@ -286,8 +286,9 @@ class Sweep:
     """A sweep into one folder: its spec, grid points, store and lock."""
 
     def __init__(self, spec: SweepSpec, points: list[GridPoint], store: SweepStore,
-                 lock: runfolder.FolderLock) -> None:
+                 lock: runfolder.FolderLock, provenance: dict) -> None:
         self.spec, self.points, self.store, self._lock = spec, points, store, lock
+        self._provenance = provenance
 
     @property
     def out(self) -> Path:
@@ -314,12 +315,14 @@ class Sweep:
             (out / SPEC_NAME).write_text(
                 "# The sweep as run: `embevo sweep THIS_FILE` runs it again.\n\n"
                 + tomli_w.dumps(spec.as_data()), encoding="utf-8")
+            record = runfolder.begin_session(out, runfolder.provenance(
+                spec.name, {}, spec.seed if spec.seed is not None else -1))
             store = SweepStore.create(path, {"spec": spec.as_data(), "embevo": __version__},
                                       [p.record() for p in points])
         except BaseException:
             lock.release()
             raise
-        return cls(spec, points, store, lock)
+        return cls(spec, points, store, lock, record)
 
     @classmethod
     def resume(cls, out: Path) -> Sweep:
@@ -341,7 +344,7 @@ class Sweep:
         except BaseException:
             lock.release()
             raise
-        return cls(spec, points, store, lock)
+        return cls(spec, points, store, lock, runfolder.begin_session(out))
 
     def missing(self, workers: int) -> list[Task]:
         """The tasks whose records are not in the store yet, batched for `workers`."""
@@ -377,8 +380,12 @@ class Sweep:
             for future in futures:
                 future.cancel()
 
-    def close(self) -> None:
+    def close(self, outcome: str = "finished") -> None:
+        """Close the store, note how this session ended in `run.json`, unlock."""
         try:
+            done = len(self.store.recorded())
             self.store.close()
+            runfolder.end_session(self.out, self._provenance, outcome, done,
+                                  "replicates_done")
         finally:
             self._lock.release()
