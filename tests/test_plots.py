@@ -13,9 +13,15 @@ from matplotlib.collections import PolyCollection
 
 from embevo.experiment.config import load_config, parse_config
 from embevo.experiment.runner import Run
-from embevo.monitor.plots import average_best_plot, robots_plot
-from embevo.monitor.stats import curves, summarise
-from embevo.monitor.store import STORE_NAME, Store
+from embevo.monitor.plots import (
+    average_best_plot,
+    avrn_plot,
+    behaviour_plot,
+    experiment_figures,
+    robots_plot,
+)
+from embevo.monitor.stats import behaviour, curves, movement_warning, summarise
+from embevo.monitor.store import COMMAND_COLUMNS, STORE_NAME, Store
 from tests.clikit import embevo
 
 
@@ -39,7 +45,7 @@ def finished(tmp_path_factory):
 def test_the_robots_figure_has_a_line_per_robot_and_the_average(finished):
     axes = robots_plot(finished, "exp1").axes[0]
     labels = [line.get_label() for line in axes.get_lines()]
-    assert labels == [f"Robot{r}" for r in range(1, 7)] + ["PopAv"]
+    assert labels == [f"Robot{r}" for r in range(1, 7)] + ["PopAv", "maximum 4146"]
     fitness = finished.fitness(0)
     for r, line in enumerate(axes.get_lines()[:6]):
         assert list(line.get_xdata()) == [1, 2, 3]
@@ -97,3 +103,86 @@ def test_one_dead_robot_leaves_the_average_of_the_others(tmp_path):
     for g in (1, 2):
         live = np.delete(fitness[g], 1)
         assert got.average[g] == live.mean() and got.best[g] == live.max()
+
+
+def test_the_robots_figure_shows_the_maximum_and_a_caption(finished):
+    figure = robots_plot(finished, "exp1")
+    axes = figure.axes[0]
+    (maximum,) = [line for line in axes.get_lines() if line.get_label().startswith("maximum")]
+    assert maximum.get_label() == "maximum 4146" and set(maximum.get_ydata()) == {4146}  # 5 s
+    (text,) = figure.texts
+    assert text.get_text() == ("preset exp1 | selection elitist | mutation rate 0.03 | "
+                               "rules chapter-exp1 | seed 1")
+
+
+def test_the_behaviour_figure_has_distance_collisions_and_ff_share(finished):
+    figure = behaviour_plot(finished, "exp1")
+    assert [a.get_ylabel() for a in figure.axes] == [
+        "distance (m / min)", "collisions / min", "share of time under FF"]
+    acts = behaviour(finished)
+    for axes, key in zip(figure.axes, ("distance_per_minute", "collisions_per_minute",
+                                       "ff_share"), strict=True):
+        (line,) = axes.get_lines()
+        median = np.median(np.stack([getattr(a, key) for a in acts]), axis=0)
+        assert np.allclose(line.get_ydata(), median)
+        assert [c.get_label() for c in axes.collections] == ["interquartile range"]
+
+
+def test_inheritance_runs_get_the_avrn_figure(tmp_path):
+    config = small(replicates=1, evolution={"selection": "inheritance"})
+    run = Run.start(config, tmp_path / "inh")
+    run.run()
+    paths = experiment_figures(run.store, tmp_path / "figs", "inh")
+    axes = avrn_plot(run.store, "inh").axes[0]
+    scores = run.store.per_robot(0, "score")
+    run.close()
+    assert (tmp_path / "figs" / "avrn-robots.png") in paths
+    assert [line.get_label() for line in axes.get_lines()] == [f"AvR{r}" for r in range(1, 7)]
+    assert np.array_equal(axes.get_lines()[2].get_ydata(), scores[:, 2])
+
+
+def test_command_shares_and_distance_equal_the_recorded_trajectory(tmp_path):
+    """Record every step: the steps under each command and the distance in the robots
+    table are what the trajectory shows."""
+    config = small(generations=2, replicates=1, record={"trajectory_every": 1})
+    run = Run.start(config, tmp_path / "traced")
+    run.run()
+    store = run.store
+    steps = {c: store.per_robot(0, c) for c in COMMAND_COLUMNS}
+    distance = store.per_robot(0, "distance")
+    first, second = store.trajectory(0, 0)[1], store.trajectory(0, 1)[1]
+    run.close()
+    for g, traced in ((0, first), (1, second)):
+        for r in range(6):
+            counts = np.bincount(traced["command"][:, r], minlength=8)
+            assert [steps[c][g, r] for c in COMMAND_COLUMNS] == list(counts)
+    path = np.concatenate([first["pose"][-1:, :, :2], second["pose"][:, :, :2]]).astype(float)
+    travelled = np.hypot(*np.diff(path, axis=0).transpose(2, 0, 1)).sum(axis=0)
+    assert np.allclose(travelled, distance[1], rtol=1e-3, atol=1e-3)
+
+
+def test_a_high_score_without_movement_is_warned_about():
+    class Still:
+        """Six robots scoring the maximum of 5 s seasons, travelling 0.6 m a minute."""
+
+        path = "still"
+
+        def config_data(self):
+            return small().model_dump(mode="json")
+
+        def replicates(self):
+            return [0]
+
+        def fitness(self, replicate):
+            return np.full((3, 6), 4146.0)
+
+        def per_robot(self, replicate, column):
+            return np.full((3, 6), {"distance": 0.05, "steps_FF": 10.0}.get(column, 100.0))
+
+    assert "high fitness without movement" in movement_warning(Still())
+
+    class Moving(Still):
+        def per_robot(self, replicate, column):
+            return np.full((3, 6), 6.0 if column == "distance" else 100.0)
+
+    assert movement_warning(Moving()) is None

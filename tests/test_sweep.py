@@ -316,3 +316,38 @@ def test_report_compares_and_export_equals_the_records(tmp_path):
     import pyarrow.parquet as pq
 
     assert pq.read_table(tmp_path / "log.parquet").num_rows == len(rows)
+
+
+def test_a_study_file_with_variants_sets_each_variant_one_at_a_time(tmp_path):
+    from embevo.experiment.sweep import load_study
+
+    study = tmp_path / "study.toml"
+    study.write_text('[sweep]\nname = "readings"\npresets = ["exp1", "exp3"]\nreplicates = 2\n'
+                     '[grid]\n"evolution.mutation_rate" = [0.01, 0.03]\n'
+                     '[[variants]]\nname = "literal"\nset = { "fitness.rules" = "chapter-exp1" }\n'
+                     '[[variants]]\nname = "per-second"\nset = { "fitness.rules" = '
+                     '"chapter-exp1-moving", "fitness.streak_mode" = "per-second" }\n')
+    points = grid_points(load_study(study))
+    assert [p.label for p in points[:4]] == [
+        "exp1 [literal] evolution.mutation_rate=0.01",
+        "exp1 [literal] evolution.mutation_rate=0.03",
+        "exp1 [per-second] evolution.mutation_rate=0.01",
+        "exp1 [per-second] evolution.mutation_rate=0.03"]
+    assert len(points) == 8
+    rules = points[2].config.fitness.resolved()
+    assert rules.streak_mode == "per-second" and rules.clear_needs_moving
+    assert points[0].config.fitness.resolved().streak_mode == "block"
+    assert points[7].config.experiment.name == "exp3"
+    study.write_text('[sweep]\npresets = ["exp1"]\nreplicates = 2\n'
+                     '[[variants]]\nname = "x"\nset = { "fitness.kindness" = 1 }\n')
+    assert_refused(embevo("sweep", study, "--out", tmp_path / "out"), contains="kindness")
+
+
+def test_the_reproduction_study_is_valid():
+    from embevo.experiment.sweep import load_study
+
+    points = grid_points(load_study(Path(__file__).resolve().parents[1] / "studies"
+                                    / "reproduction.toml"))
+    assert len(points) == 4 * 5 + 1
+    assert points[-1].label == "exp3 [moving+keep-rate]"
+    assert {p.config.experiment.replicates for p in points} == {30}

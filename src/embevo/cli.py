@@ -151,7 +151,12 @@ def carry_out(run: Run) -> None:
         run.close("finished")
         fail(f"the run is recorded but its figures could not be written ({error}); "
              f"`embevo plot {out} --figures DIR` draws them elsewhere")
+    from embevo.monitor.stats import movement_warning
+
+    warning = movement_warning(run.store)
     run.close("finished")
+    if warning:
+        log(f"warning: {warning}")
     typer.echo(f"records: {run.store.path}")
     typer.echo(f"figures: {', '.join(str(p) for p in figures if p.suffix == '.png')}")
 
@@ -257,7 +262,7 @@ def sweep(
             spec = SweepSpec(spec.name, spec.presets + tuple(preset or []),
                              spec.grid + extra_grid, replicates or spec.replicates,
                              generations or spec.generations,
-                             seed if seed is not None else spec.seed)
+                             seed if seed is not None else spec.seed, spec.variants)
             target = Path(out) if out else Path("results") / f"sweep-{spec.name}"
             if out is not None and not out.strip():
                 fail("--out must name a folder (got an empty string)")
@@ -412,11 +417,11 @@ def animate(
     typer.echo(str(path))
 
 
-def _fmt(stat: tuple[float, float, float] | None) -> str:
+def _fmt(stat: tuple[float, float, float] | None, digits: int = 0, scale: float = 1.0) -> str:
     if stat is None or stat[0] != stat[0]:
         return "-"
-    median, q1, q3 = stat
-    return f"{median:.0f} [{q1:.0f}, {q3:.0f}]"
+    median, q1, q3 = (x * scale for x in stat)
+    return f"{median:.{digits}f} [{q1:.{digits}f}, {q3:.{digits}f}]"
 
 
 @contextmanager
@@ -467,7 +472,9 @@ def report(
     """Statistics over each experiment's replicates (one row per run folder, or per grid
     point of a sweep folder): median [IQR] of the population average and the best robot at
     generations 30, 60, 120; the first generation whose average reaches the threshold;
-    drops of the best robot by more than 100. Dead robots do not count. With --compare A B:
+    drops of the best robot by more than 100; and what the robots did at 30, 60, 120:
+    metres and collisions a minute, and the share of time under FF. Dead robots do not
+    count. With --compare A B:
     the difference of medians, its 95 % bootstrap interval and a Mann-Whitney p-value."""
     from embevo.monitor.stats import CHECKPOINTS, summarise
 
@@ -489,11 +496,16 @@ def report(
             cells += [f"{first:.0f} ({hits}/{s.replicates})" if first
                       else f"never (0/{s.replicates})", f"{_fmt(s.drops)}",
                       f"{s.drops_per_100:.1f}"]
+            for g in CHECKPOINTS:
+                distance, collisions, ff = s.doing[g] or (None, None, None)
+                cells += [_fmt(distance, 1), _fmt(collisions, 1), _fmt(ff, 0, 100)]
             rows.append(cells)
     headers = ["experiment", "reps", "gens"]
     for g in CHECKPOINTS:
         headers += [f"avg@{g}", f"best@{g}"]
     headers += [f"first avg>={threshold:.0f}", "best drops>100", "drops/100 gen"]
+    for g in CHECKPOINTS:
+        headers += [f"m/min@{g}", f"coll/min@{g}", f"FF %@{g}"]
     print_table(headers, rows, markdown, "median [IQR] over replicates")
 
 

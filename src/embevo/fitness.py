@@ -11,14 +11,19 @@ Rules, read literally:
   count (the chapter's gloss of rule 2: "every second it is moving without colliding");
 - `moving_second_reward` for each whole second, counted over the season, in which the
   robot's centre moved under the network's control;
-- `streak_penalty` each time the command has been one of `streak_commands` for
-  `streak_seconds` in a row (the streak then restarts);
+- `streak_penalty` when the command has been one of `streak_commands` for
+  `streak_seconds` in a row: with `streak_mode` "block", once per full block (the streak
+  then restarts); with "per-second", for every second beyond `streak_seconds`. A command
+  outside `streak_commands` ends the streak only when held `streak_break_seconds` (0: any
+  single step); until then its steps count towards the streak;
 - `collision_penalty` for each collision while the command is one of `punished_commands`.
-The rescue routine's steps count as the command RESCUE.
+The rescue routine's steps count as the command RESCUE. The supervisor also counts the
+steps spent under each command (FF .. TLL, RESCUE), so the records show what a robot did.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numba
@@ -30,12 +35,16 @@ RESCUE = len(Command)
 """Pseudo-command for steps in which the rescue routine drives the motors."""
 ALL_COMMANDS = frozenset(range(RESCUE + 1))
 
-STATE_FIELDS = ("fitness", "clear_steps", "moving_steps", "streak_steps")
-FITNESS, CLEAR_STEPS, MOVING_STEPS, STREAK_STEPS = range(len(STATE_FIELDS))
+COMMAND_NAMES = (*(c.name for c in Command), "RESCUE")
+"""The commands whose steps the supervisor counts, RESCUE last."""
+STATE_FIELDS = ("fitness", "clear_steps", "moving_steps", "streak_steps", "break_steps",
+                *(f"steps_{name}" for name in COMMAND_NAMES))
+FITNESS, CLEAR_STEPS, MOVING_STEPS, STREAK_STEPS, BREAK_STEPS, COMMAND_STEPS = range(6)
+STREAK_MODES = ("block", "per-second")
 
 (P_INITIAL, P_CLEAR_REWARD, P_MOVING_REWARD, P_COLLISION_PENALTY, P_PUNISHED,
  P_STREAK_COMMANDS, P_STREAK_STEPS, P_STREAK_PENALTY, P_STEPS_PER_SECOND,
- P_CLEAR_NEEDS_MOVING) = range(10)
+ P_CLEAR_NEEDS_MOVING, P_PER_SECOND_STREAK, P_BREAK_STEPS) = range(12)
 
 
 def _bitmask(commands: frozenset[int]) -> int:
@@ -55,6 +64,13 @@ class FitnessRules:
     streak_seconds: float = 0.0
     streak_penalty: int = 0
     clear_needs_moving: bool = False
+    streak_mode: str = "block"
+    streak_break_seconds: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.streak_mode not in STREAK_MODES:
+            raise ValueError(f"unknown streak_mode {self.streak_mode!r}; allowed: "
+                             f"{', '.join(STREAK_MODES)}")
 
     def params(self, step_seconds: float) -> np.ndarray:
         """The rule set as the compiled accounting reads it, for a control period in s."""
@@ -63,7 +79,9 @@ class FitnessRules:
             [self.initial, self.clear_second_reward, self.moving_second_reward,
              self.collision_penalty, _bitmask(self.punished_commands),
              _bitmask(self.streak_commands), int(round(self.streak_seconds * steps_per_second)),
-             self.streak_penalty, steps_per_second, int(self.clear_needs_moving)],
+             self.streak_penalty, steps_per_second, int(self.clear_needs_moving),
+             int(self.streak_mode == "per-second"),
+             int(round(self.streak_break_seconds * steps_per_second))],
             dtype=np.int64,
         )
 
@@ -74,6 +92,9 @@ class FitnessRules:
 
 
 NON_FF = ALL_COMMANDS - {int(Command.FF)}
+TURN_COMMANDS = frozenset({*SPIN_COMMANDS, Command.TRL, Command.TLL})
+"""What Figure 6's -100 rule counts as turning: the spins and the arcs, since the rule is
+there to stop "the robot spinning in a small circle", which TRL or TLL held does."""
 
 FITNESS_PRESETS: dict[str, FitnessRules] = {
     "chapter-exp1": FitnessRules(
@@ -96,7 +117,7 @@ FITNESS_PRESETS: dict[str, FitnessRules] = {
     "chapter-figure6": FitnessRules(
         initial=0, moving_second_reward=1, collision_penalty=10,
         punished_commands=ALL_COMMANDS,
-        streak_commands=frozenset(int(c) for c in SPIN_COMMANDS),
+        streak_commands=frozenset(int(c) for c in TURN_COMMANDS),
         streak_seconds=5.0, streak_penalty=100,
     ),
 }
@@ -104,6 +125,8 @@ FITNESS_PRESETS: dict[str, FitnessRules] = {
 named variant of `chapter-exp1` that closes the spinning loophole (a robot that turns on
 the spot and never collides scores 4576 under the literal rules, above the 4500 that
 the chapter calls near-maximum): only seconds of movement without collision earn.
+`chapter-figure6` counts the arcs (TRL, TLL) as turning: a robot circling on TRL forever
+scores below zero, not the maximum.
 `chapter-exp1-strict` also closes the rule-4 loophole that the moving variant opens
 (collisions under spins and during the rescue are free, so the rescue routine becomes a
 bump-and-turn navigator): every collision costs 10."""
@@ -135,13 +158,25 @@ def account_step(
         row[MOVING_STEPS] += 1
         if row[MOVING_STEPS] % per_second == 0:
             row[FITNESS] += params[P_MOVING_REWARD]
+    row[COMMAND_STEPS + command] += 1
     if (params[P_STREAK_COMMANDS] >> command) & 1:
-        row[STREAK_STEPS] += 1
-        if params[P_STREAK_STEPS] > 0 and row[STREAK_STEPS] >= params[P_STREAK_STEPS]:
-            row[STREAK_STEPS] = 0
-            row[FITNESS] -= params[P_STREAK_PENALTY]
+        row[BREAK_STEPS] = 0
     else:
+        row[BREAK_STEPS] += 1
+        if row[BREAK_STEPS] >= params[P_BREAK_STEPS]:
+            row[STREAK_STEPS] = 0
+            return
+    row[STREAK_STEPS] += 1
+    limit = params[P_STREAK_STEPS]
+    if limit <= 0:
+        return
+    if params[P_PER_SECOND_STREAK]:
+        beyond = row[STREAK_STEPS] - limit
+        if beyond >= 0 and beyond % per_second == 0:
+            row[FITNESS] -= params[P_STREAK_PENALTY]
+    elif row[STREAK_STEPS] >= limit:
         row[STREAK_STEPS] = 0
+        row[FITNESS] -= params[P_STREAK_PENALTY]
 
 
 @numba.njit(cache=True)
@@ -162,3 +197,28 @@ def rules_named(name: str) -> FitnessRules:
     if name not in FITNESS_PRESETS:
         raise ValueError(f"unknown fitness rules {name!r}; allowed: {', '.join(FITNESS_PRESETS)}")
     return FITNESS_PRESETS[name]
+
+
+COMMAND_SET_FIELDS = ("punished_commands", "streak_commands")
+"""Rule fields that are sets of commands; a config names them (FF .. TLL, RESCUE)."""
+
+
+def command_numbers(names: list[str] | tuple[str, ...]) -> frozenset[int]:
+    """The command numbers of command names (RESCUE included)."""
+    unknown = [n for n in names if n not in COMMAND_NAMES]
+    if unknown:
+        raise ValueError(f"unknown command {unknown[0]!r}; allowed: {', '.join(COMMAND_NAMES)}")
+    return frozenset(COMMAND_NAMES.index(n) for n in names)
+
+
+def resolve_rules(rules: str, **overrides: object) -> FitnessRules:
+    """The named base rule set with every override that is not None applied (command sets
+    given by name): how a config's `[fitness]` section becomes a rule set."""
+    changes = {k: v for k, v in overrides.items() if v is not None}
+    unknown = set(changes) - {f.name for f in dataclasses.fields(FitnessRules)}
+    if unknown:
+        raise ValueError(f"unknown fitness field {sorted(unknown)[0]!r}")
+    for key in COMMAND_SET_FIELDS:
+        if key in changes:
+            changes[key] = command_numbers(changes[key])
+    return dataclasses.replace(rules_named(rules), **changes)

@@ -55,14 +55,24 @@ def mutation_flips(
     rate: float,
     rng: np.random.Generator,
     marked: np.ndarray | None = None,
+    keep_rate: bool = False,
 ) -> np.ndarray:
-    """Which bits mutate: each evolvable, unmarked bit with probability `rate`."""
+    """Which bits mutate: each evolvable, unmarked bit with probability `rate`.
+
+    Read literally, a mask lowers the flips of a generation as it fills (M times the
+    unmarked bits). With `keep_rate`, the unmarked bits flip with probability
+    M x evolvable / unmarked (at most 1), so a generation still flips M times the
+    evolvable bits on average: the other reading of section 4.3.
+    """
     if not 0.0 <= rate <= 1.0:
         raise ValueError(f"mutation rate must be within 0..1, got {rate}")
-    flips = (rng.random(len(evolvable)) < rate) & evolvable
-    if marked is not None:
-        flips &= ~marked
-    return flips
+    draws = rng.random(len(evolvable))
+    if marked is None:
+        return (draws < rate) & evolvable
+    free = evolvable & ~marked
+    if keep_rate and free.any():
+        rate = min(1.0, rate * int(evolvable.sum()) / int(free.sum()))
+    return (draws < rate) & free
 
 
 def mutate(
@@ -71,14 +81,15 @@ def mutate(
     rate: float,
     rng: np.random.Generator,
     marked: np.ndarray | None = None,
+    keep_rate: bool = False,
 ) -> tuple[np.ndarray, np.ndarray | None]:
     """Flip each evolvable bit with probability `rate`; return (chromosome, new mask).
 
     With a back-mutation mask (`marked`, section 4.3) a marked bit may not mutate again;
     every flipped bit is marked, and once every evolvable bit is marked the mask clears.
-    Without one, the returned mask is None.
+    Without one, the returned mask is None. `keep_rate`: see `mutation_flips`.
     """
-    flips = mutation_flips(evolvable, rate, rng, marked)
+    flips = mutation_flips(evolvable, rate, rng, marked, keep_rate)
     child = (np.asarray(chromosome, dtype=np.uint8) ^ flips).astype(np.uint8)
     if marked is None:
         return child, None

@@ -25,7 +25,7 @@ from pydantic import (
 )
 
 from embevo.experiment.handdesigned import HAND_DESIGNED_GROUPS
-from embevo.fitness import FITNESS_PRESETS
+from embevo.fitness import COMMAND_NAMES, FITNESS_PRESETS, FitnessRules, resolve_rules
 from embevo.genome import REGIONS, ChromosomeLayout
 from embevo.radio.frames import MAX_CHROMOSOME_BITS
 from embevo.ramnet import CODE_COUNT, NetworkSpec
@@ -90,6 +90,7 @@ class EvolutionSection(_Section):
     tournament_size: Annotated[int, Field(ge=1)] = 2
     mutation_rate: Annotated[float, Field(ge=0.0, le=1.0)] = 0.03
     back_mutation: bool = False
+    back_mutation_reading: Literal["literal", "keep-rate"] = "literal"
 
     @field_validator("regions")
     @classmethod
@@ -119,8 +120,28 @@ class SeasonSection(_Section):
         return self
 
 
+CommandName = Annotated[str, one_of(COMMAND_NAMES, "command")]
+
+
 class FitnessSection(_Section):
+    """A named rule set, and any of its fields changed (unset fields keep the base's)."""
+
     rules: Annotated[str, one_of(FITNESS_PRESETS, "rules")] = "chapter-exp1"
+    initial: int | None = None
+    clear_second_reward: int | None = None
+    moving_second_reward: int | None = None
+    collision_penalty: int | None = None
+    punished_commands: list[CommandName] | None = None
+    streak_commands: list[CommandName] | None = None
+    streak_seconds: Annotated[float, Field(ge=0, le=10_000)] | None = None
+    streak_penalty: int | None = None
+    clear_needs_moving: bool | None = None
+    streak_mode: Literal["block", "per-second"] | None = None
+    streak_break_seconds: Annotated[float, Field(ge=0, le=10_000)] | None = None
+
+    def resolved(self) -> FitnessRules:
+        """The rule set this section names."""
+        return resolve_rules(**self.model_dump())
 
 
 class WorldSection(_Section):
@@ -251,11 +272,49 @@ def _resolve_arena(data: dict, folder: Path) -> dict:
     return {**data, "world": {**world, "arena": str(folder / arena)}}
 
 
-def load_config(name_or_path: str | Path) -> Config:
-    """The preset called `name_or_path`, or the TOML file at that path. A relative arena
-    path in a file is taken relative to that file's folder."""
+MAX_EXTENDS = 16
+"""Deepest chain of presets extending presets."""
+
+
+def merged(base: dict, overlay: dict) -> dict:
+    """`overlay` on top of `base`: tables merge key by key, anything else is replaced."""
+    out = dict(base)
+    for key, value in overlay.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = merged(out[key], value)
+        else:
+            out[key] = value
+    return out
+
+
+def config_data(name_or_path: str | Path, chain: tuple[str, ...] = ()) -> tuple[dict, str]:
+    """The table of a preset or config file with what it `extends` merged under it, and
+    where it came from. A relative arena path is taken from the folder of the file that
+    names it."""
     data, path = read_named_toml(name_or_path, preset_files(), "experiment", "presets",
                                  ConfigError)
+    source = str(path)
     if isinstance(path, Path):
         data = _resolve_arena(data, path.parent)
-    return parse_config(data, str(path))
+    if "extends" not in data:
+        return data, source
+    base = data.pop("extends")
+    if not isinstance(base, str):
+        raise ConfigError(f"{source}: extends must name a preset or a config file")
+    if source in chain or len(chain) >= MAX_EXTENDS:
+        loop = " -> ".join((*chain, source))
+        raise ConfigError(f"{source}: extends makes a cycle or too deep a chain ({loop})")
+    if isinstance(path, Path) and base.endswith(".toml") and not Path(base).is_absolute():
+        base = str(path.parent / base)
+    try:
+        under, _ = config_data(base, (*chain, source))
+    except ConfigError as error:
+        raise ConfigError(f"{source}: extends {base!r}: {error}") from None
+    return merged(under, data), source
+
+
+def load_config(name_or_path: str | Path) -> Config:
+    """The preset called `name_or_path`, or the TOML file at that path, with any preset it
+    `extends` underneath."""
+    data, source = config_data(name_or_path)
+    return parse_config(data, source)

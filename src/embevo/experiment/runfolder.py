@@ -77,7 +77,7 @@ def _atomic_write(path: Path, text: str) -> None:
 def resolved_config(config: Config) -> dict:
     """The config as `config.toml` holds it: every field, the arena named as the
     folder's own `arena.toml`."""
-    data = config.model_dump(mode="json")
+    data = config.model_dump(mode="json", exclude_none=True)
     data["world"]["arena"] = ARENA_NAME
     return data
 

@@ -23,7 +23,6 @@ from embevo.experiment.checkpoint import CheckpointError, pack_checkpoint, unpac
 from embevo.experiment.config import Config, ConfigError, parse_config
 from embevo.experiment.handdesigned import hand_designed_network
 from embevo.experiment.mating import run_mating_season
-from embevo.fitness import rules_named
 from embevo.genome import ChromosomeLayout, network_genes
 from embevo.monitor.listener import Listener
 from embevo.monitor.store import (
@@ -107,6 +106,7 @@ def mating_rules(config: Config, replicate_seed: np.random.SeedSequence,
         mutation_rate=e.mutation_rate,
         evolvable=layout.evolvable_mask(e.regions),
         back_mutation=e.back_mutation,
+        back_mutation_keeps_rate=e.back_mutation_reading == "keep-rate",
         shared_seed=int(child(replicate_seed, 5).generate_state(1)[0]),
         channel=channel(config),
     )
@@ -157,7 +157,7 @@ def new_world(config: Config, arena: Arena, ids: Sequence[int]) -> BatchWorld:
     sensors = SensorModel(range_setting=w.range, noise_sd=w.noise_sd, false_rate=w.false_rate)
     seeds = [child(child(config.experiment.seed, b), 2) for b in ids]
     try:
-        return BatchWorld(arena, rules_named(config.fitness.rules), arenas=len(seeds),
+        return BatchWorld(arena, config.fitness.resolved(), arenas=len(seeds),
                           robots=config.population.robots, seed=seeds, sensors=sensors,
                           step_seconds=config.season.step)
     except NoRoomError as error:
@@ -386,7 +386,8 @@ class Run:
                 outcome.role if outcome else "dead",
                 outcome.partner if outcome else None,
                 pack_bits(chromosome), pack_bits(control.marked),
-                int(season.collisions[k, i]), float(season.distance[k, i])))
+                int(season.collisions[k, i]), float(season.distance[k, i]),
+                tuple(int(n) for n in season.command_steps[k, i])))
             control.outcomes.clear()
             robot.reconfigure()
         return rows

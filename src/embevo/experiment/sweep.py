@@ -60,11 +60,22 @@ class SweepSection(_Strict):
     seed: Annotated[int | None, Field(ge=0)] = None
 
 
+class Variant(_Strict):
+    """A named set of config values, applied together (one reading of the rules, say)."""
+
+    name: Annotated[str, Field(min_length=1, max_length=100)]
+    set: dict[str, object]
+    presets: list[str] | None = None
+    """The presets this variant applies to (all by default)."""
+
+
 class StudyFile(_Strict):
-    """A sweep as a reviewable TOML file: `[sweep]` and `[grid]`."""
+    """A sweep as a reviewable TOML file: `[sweep]`, `[grid]` (a product of values) and
+    `[[variants]]` (named sets of values, one at a time)."""
 
     sweep: SweepSection
     grid: dict[str, Annotated[list, Field(min_length=1)]] = {}
+    variants: list[Variant] = []
 
 
 @dataclass(frozen=True)
@@ -77,11 +88,16 @@ class SweepSpec:
     replicates: int
     generations: int | None = None
     seed: int | None = None
+    variants: tuple[tuple[str, tuple[tuple[str, object], ...], tuple[str, ...]], ...] = ()
+    """(name, settings, presets it applies to or () for all)."""
 
     def as_data(self) -> dict:
         data: dict = {"sweep": {"name": self.name, "presets": list(self.presets),
                                 "replicates": self.replicates},
-                      "grid": {path: list(values) for path, values in self.grid}}
+                      "grid": {path: list(values) for path, values in self.grid},
+                      "variants": [{"name": name, "set": dict(values),
+                                    **({"presets": list(only)} if only else {})}
+                                   for name, values, only in self.variants]}
         for key in ("generations", "seed"):
             if getattr(self, key) is not None:
                 data["sweep"][key] = getattr(self, key)
@@ -100,8 +116,18 @@ def study_from_data(data: dict, source: str, folder: Path | None = None) -> Swee
     presets = tuple(str(folder / p) if folder and p.endswith(".toml")
                     and not Path(p).is_absolute() else p for p in study.sweep.presets)
     s = study.sweep
+    names = [v.name for v in study.variants]
+    if len(set(names)) != len(names):
+        raise SweepError(f"{source}: a variant name is given twice: {', '.join(names)}")
+    for v in study.variants:
+        unknown = set(v.presets or ()) - set(study.sweep.presets)
+        if unknown:
+            raise SweepError(f"{source}: variant {v.name!r} names presets not in the sweep: "
+                             f"{', '.join(sorted(unknown))}")
+    variants = tuple((v.name, tuple(v.set.items()), tuple(v.presets or ()))
+                     for v in study.variants)
     return SweepSpec(s.name, presets, tuple((k, tuple(v)) for k, v in study.grid.items()),
-                     s.replicates, s.generations, s.seed)
+                     s.replicates, s.generations, s.seed, variants)
 
 
 def load_study(path: Path) -> SweepSpec:
@@ -157,17 +183,13 @@ def set_path(data: dict, path: str, value: object) -> dict:
 
 @dataclass(frozen=True)
 class GridPoint:
-    """One setting of a sweep: a preset and the grid values applied to it."""
+    """One setting of a sweep: a preset with a variant's and the grid's values applied."""
 
     point: int
     preset: str
     overrides: tuple[tuple[str, object], ...]
     config: Config
-
-    @property
-    def label(self) -> str:
-        return " ".join([Path(self.preset).stem if self.preset.endswith(".toml")
-                         else self.preset, *(f"{k}={v}" for k, v in self.overrides)])
+    label: str
 
     def record(self) -> PointRecord:
         return PointRecord(self.point, self.label, self.preset, dict(self.overrides),
@@ -175,25 +197,33 @@ class GridPoint:
 
 
 def grid_points(spec: SweepSpec) -> list[GridPoint]:
-    """Every grid point's config, validated; the first problem raises, naming it."""
+    """Every grid point's config (presets x variants x the grid's product), validated;
+    the first problem raises, naming it."""
     points = []
     paths = [path for path, _ in spec.grid]
     if len(set(paths)) != len(paths):
         raise SweepError(f"a grid path is given twice: {', '.join(paths)}")
+    variants = spec.variants or (("", (), ()),)
     for preset in spec.presets:
         base = load_config(preset).model_dump(mode="json")
-        for values in itertools.product(*(v for _, v in spec.grid)):
-            data = {k: dict(v) if isinstance(v, dict) else v for k, v in base.items()}
-            data["experiment"] = {**data["experiment"], "replicates": spec.replicates}
-            for key in ("generations", "seed"):
-                if getattr(spec, key) is not None:
-                    data["experiment"][key] = getattr(spec, key)
-            overrides = tuple(zip(paths, values, strict=True))
-            for path, value in overrides:
-                set_path(data, path, value)
-            where = " ".join(f"{k}={v}" for k, v in overrides)
-            config = parse_config(data, f"{preset}{' ' + where if where else ''}")
-            points.append(GridPoint(len(points), preset, overrides, config))
+        name = Path(preset).stem if preset.endswith(".toml") else preset
+        for variant, settings, only in variants:
+            if only and preset not in only:
+                continue
+            for values in itertools.product(*(v for _, v in spec.grid)):
+                data = {k: dict(v) if isinstance(v, dict) else v for k, v in base.items()}
+                data["experiment"] = {**data["experiment"], "replicates": spec.replicates}
+                for key in ("generations", "seed"):
+                    if getattr(spec, key) is not None:
+                        data["experiment"][key] = getattr(spec, key)
+                grid = tuple(zip(paths, values, strict=True))
+                for path, value in (*settings, *grid):
+                    set_path(data, path, value)
+                label = " ".join([name, *([f"[{variant}]"] if variant else []),
+                                  *(f"{k}={v}" for k, v in grid)])
+                config = parse_config(data, label)
+                points.append(GridPoint(len(points), preset, (*settings, *grid), config,
+                                        label))
     return points
 
 
@@ -336,8 +366,8 @@ class Sweep:
             try:
                 spec = study_from_data(store.meta()["spec"], str(store.path))
                 points = [GridPoint(p.point, p.preset, tuple(p.overrides.items()),
-                                    parse_config(p.config, f"{store.path} point {p.point}"))
-                          for p in store.points()]
+                                    parse_config(p.config, f"{store.path} point {p.point}"),
+                                    p.label) for p in store.points()]
             except (KeyError, ConfigError) as error:
                 store.close()
                 raise SweepError(f"{store.path}: its sweep cannot be rebuilt ({error})") from None

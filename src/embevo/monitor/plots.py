@@ -19,7 +19,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Polygon
 
-from embevo.monitor.stats import curves, population_curves
+from embevo.monitor.stats import behaviour, curves, population_curves, rules_maximum
 from embevo.monitor.store import Store
 from embevo.world.arena import Arena, box_corners, build_arena
 from embevo.world.body import Body
@@ -43,9 +43,18 @@ def save(figure: Figure, out: Path, stem: str) -> list[Path]:
     return paths
 
 
+def caption(config: dict) -> str:
+    """The settings a reader needs to judge a figure."""
+    e = config["evolution"]
+    return (f"preset {config['experiment']['name']} | selection {e['selection']} | "
+            f"mutation rate {e['mutation_rate']:g} | rules {config['fitness']['rules']} | "
+            f"seed {config['experiment']['seed']}")
+
+
 def robots_plot(store: Store, title: str, replicate: int = 0) -> Figure:
     """Figures 12-14: each robot's fitness per generation, with the population average
-    (live robots only; a dead robot's line ends where it died)."""
+    (live robots only; a dead robot's line ends where it died) and the rules' maximum."""
+    config = store.config_data()
     fitness = store.fitness(replicate)
     generations = np.arange(1, len(fitness) + 1)
     figure = new_figure(9, 4.5)
@@ -55,9 +64,65 @@ def robots_plot(store: Store, title: str, replicate: int = 0) -> Figure:
                   color=COLOURS[r % len(COLOURS)])
     axes.plot(generations, population_curves(fitness).average, color="black", lw=2.0,
               label="PopAv")
+    maximum = rules_maximum(config)
+    axes.axhline(maximum, color="gray", ls="--", lw=1.0, label=f"maximum {maximum}")
     axes.set(xlabel="generation", ylabel="fitness", title=f"{title}: replicate {replicate}")
-    axes.legend(ncol=7, fontsize=7, loc="lower right")
+    axes.legend(ncol=8, fontsize=7, loc="lower right")
     axes.grid(alpha=0.3)
+    figure.text(0.01, -0.02, caption(config), fontsize=7, color="dimgray")
+    return figure
+
+
+def avrn_plot(store: Store, title: str, replicate: int = 0) -> Figure:
+    """Figure 14's kind: each robot's AvRn (its body's mean fitness over the inheritance
+    window, the score selection ranks) per generation."""
+    config = store.config_data()
+    score = store.per_robot(replicate, "score")
+    generations = np.arange(1, len(score) + 1)
+    figure = new_figure(9, 4.5)
+    axes = figure.add_subplot()
+    for r in range(score.shape[1]):
+        axes.plot(generations, score[:, r], lw=0.9, label=f"AvR{r + 1}",
+                  color=COLOURS[r % len(COLOURS)])
+    axes.set(xlabel="generation", ylabel=f"AvRn (mean of {config['evolution']['window']} "
+             "generations)", title=f"{title}: replicate {replicate}")
+    axes.legend(ncol=6, fontsize=7, loc="lower right")
+    axes.grid(alpha=0.3)
+    figure.text(0.01, -0.02, caption(config), fontsize=7, color="dimgray")
+    return figure
+
+
+BEHAVIOUR_PANELS = (("distance_per_minute", "distance (m / min)"),
+                    ("collisions_per_minute", "collisions / min"),
+                    ("ff_share", "share of time under FF"))
+
+
+def behaviour_plot(store: Store, title: str) -> Figure:
+    """What the chapter's observers saw: distance and collisions a minute and the share of
+    time under FF, per generation. One replicate: the population mean; several: the
+    median of the replicates' population means with its interquartile band."""
+    acts = behaviour(store)
+    length = min(len(a.ff_share) for a in acts)
+    generations = np.arange(1, length + 1)
+    figure = new_figure(9, 7.5)
+    panels = figure.subplots(len(BEHAVIOUR_PANELS), 1, sharex=True)
+    for axes, (key, label) in zip(panels, BEHAVIOUR_PANELS, strict=True):
+        series = np.stack([getattr(a, key)[:length] for a in acts])
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            q1, median, q3 = np.nanpercentile(series, [25, 50, 75], axis=0)
+        name = "population mean" if len(acts) == 1 else (
+            f"median of {len(acts)} replicates' population means")
+        axes.plot(generations, median, color="tab:green", lw=1.5, label=name)
+        if len(acts) > 1:
+            axes.fill_between(generations, q1, q3, color="tab:green", alpha=0.2,
+                              label="interquartile range")
+        axes.set_ylabel(label)
+        axes.grid(alpha=0.3)
+    panels[0].set_title(f"{title}: what the robots did")
+    panels[0].legend(loc="upper right", fontsize=7)
+    panels[-1].set_xlabel("generation")
+    figure.text(0.01, -0.02, caption(store.config_data()), fontsize=7, color="dimgray")
     return figure
 
 
@@ -154,6 +219,11 @@ def animate_season(store: Store, out: Path, replicate: int, generation: int,
 
 
 def experiment_figures(store: Store, out: Path, title: str) -> list[Path]:
-    """Every figure of an experiment's record."""
-    return [*save(robots_plot(store, title), out, "fitness-robots"),
-            *save(average_best_plot(store, title), out, "fitness-average-best")]
+    """Every figure of an experiment's record: fitness next to behaviour, and for
+    inheritance selection each robot's AvRn."""
+    paths = [*save(robots_plot(store, title), out, "fitness-robots"),
+             *save(average_best_plot(store, title), out, "fitness-average-best"),
+             *save(behaviour_plot(store, title), out, "behaviour")]
+    if store.config_data()["evolution"]["selection"] == "inheritance":
+        paths += save(avrn_plot(store, title), out, "avrn-robots")
+    return paths

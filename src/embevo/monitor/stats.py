@@ -11,7 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from embevo.monitor.store import Store
+from embevo.fitness import resolve_rules
+from embevo.monitor.store import COMMAND_COLUMNS, Store
 
 CHECKPOINTS = (30, 60, 120)
 DROP = 100
@@ -36,6 +37,31 @@ def curves(store: Store) -> list[ReplicateCurves]:
     return [population_curves(store.fitness(b)) for b in store.replicates()]
 
 
+@dataclass(frozen=True)
+class ReplicateBehaviour:
+    """Per generation of one replicate, means over its live robots: metres travelled a
+    minute, collisions a minute, and the share of control periods under FF."""
+
+    distance_per_minute: np.ndarray
+    collisions_per_minute: np.ndarray
+    ff_share: np.ndarray
+
+
+def behaviour(store: Store) -> list[ReplicateBehaviour]:
+    """What the robots did, per replicate: what shows whether a fitness is earned."""
+    minutes = float(store.config_data()["season"]["seconds"]) / 60.0
+    out = []
+    for b in store.replicates():
+        steps = [store.per_robot(b, column) for column in COMMAND_COLUMNS]
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            share = np.nanmean(steps[0] / np.sum(steps, axis=0), axis=1)
+            out.append(ReplicateBehaviour(
+                np.nanmean(store.per_robot(b, "distance"), axis=1) / minutes,
+                np.nanmean(store.per_robot(b, "collisions"), axis=1) / minutes, share))
+    return out
+
+
 def first_reaching(average: np.ndarray, threshold: float) -> int | None:
     """The first generation (1-based) whose population average reaches `threshold`."""
     hits = np.nonzero(average >= threshold)[0]
@@ -56,15 +82,23 @@ def median_iqr(values: list[float]) -> tuple[float, float, float]:
     return float(median), float(q1), float(q3)
 
 
+Stat = tuple[float, float, float]
+"""(median, first quartile, third quartile) over replicates."""
+
+
 @dataclass(frozen=True)
 class ExperimentSummary:
+    """What the report shows of one experiment; `at[g]` is (average, best) and
+    `doing[g]` (distance a minute, collisions a minute, FF share) at generation g."""
+
     name: str
     replicates: int
     generations: int
-    at: dict[int, tuple[tuple[float, float, float], tuple[float, float, float]] | None]
+    at: dict[int, tuple[Stat, Stat] | None]
     first_reach: tuple[float | None, int]
-    drops: tuple[float, float, float]
+    drops: Stat
     drops_per_100: float
+    doing: dict[int, tuple[Stat, Stat, Stat] | None]
 
 
 def summarise(name: str, store: Store, threshold: float = 4500.0) -> ExperimentSummary:
@@ -78,10 +112,49 @@ def summarise(name: str, store: Store, threshold: float = 4500.0) -> ExperimentS
         at[g] = None if generations < g else (
             median_iqr([r.average[g - 1] for r in reps]),
             median_iqr([r.best[g - 1] for r in reps]))
+    acts = behaviour(store)
+    doing: dict = {}
+    for g in CHECKPOINTS:
+        doing[g] = None if generations < g else tuple(
+            median_iqr([getattr(a, key)[g - 1] for a in acts])
+            for key in ("distance_per_minute", "collisions_per_minute", "ff_share"))
     reached = [first_reaching(r.average[:generations], threshold) for r in reps]
     hits = [x for x in reached if x is not None]
     drops = [best_drops(r.best[:generations]) for r in reps]
     return ExperimentSummary(
         name, len(reps), generations, at,
         (float(np.median(hits)) if hits else None, len(hits)),
-        median_iqr(drops), 100.0 * float(np.mean(drops)) / max(1, generations - 1))
+        median_iqr(drops), 100.0 * float(np.mean(drops)) / max(1, generations - 1), doing)
+
+
+NEAR_MAXIMUM = 0.75
+"""Share of the way from a season's starting score to the rules' maximum that counts as
+near the maximum (the chapter's 4500 of 4096..4696 is 67 %)."""
+STILL = 1.0
+"""Metres a minute under which a robot has hardly moved."""
+
+
+def rules_maximum(config: dict) -> int:
+    """The best score the run's fitness rules allow in one working season."""
+    return resolve_rules(**config["fitness"]).maximum(config["season"]["seconds"])
+
+
+def movement_warning(store: Store) -> str | None:
+    """A warning when the last generation scores near the maximum while its robots barely
+    move: the fitness rules are being exploited, not navigation learned."""
+    config = store.config_data()
+    reps, acts = curves(store), behaviour(store)
+    if not reps or not len(reps[0].average):
+        return None
+    rules = resolve_rules(**config["fitness"])
+    top = rules.maximum(config["season"]["seconds"])
+    near = rules.initial + NEAR_MAXIMUM * (top - rules.initial)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        average = float(np.nanmedian([r.average[-1] for r in reps]))
+        moved = float(np.nanmedian([a.distance_per_minute[-1] for a in acts]))
+    if average >= near and moved < STILL:
+        return (f"high fitness without movement: the last generation averages {average:.0f} "
+                f"of at most {top} while its robots travel {moved:.2f} m a minute; check the "
+                "fitness rules")
+    return None

@@ -26,12 +26,18 @@ from pathlib import Path
 
 import numpy as np
 
-SCHEMA = """
+from embevo.fitness import COMMAND_NAMES
+
+COMMAND_COLUMNS = tuple(f"steps_{name}" for name in COMMAND_NAMES)
+"""The robots table's columns of steps under each command (FF .. TLL, RESCUE)."""
+STEP_COLUMNS = ", ".join(f"{column} INTEGER" for column in COMMAND_COLUMNS)
+
+SCHEMA = f"""
 CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
 CREATE TABLE IF NOT EXISTS robots (
     replicate INTEGER, generation INTEGER, robot INTEGER,
     fitness INTEGER, score REAL, role TEXT, partner INTEGER,
-    chromosome BLOB, mask BLOB, collisions INTEGER, distance REAL,
+    chromosome BLOB, mask BLOB, collisions INTEGER, distance REAL, {STEP_COLUMNS},
     PRIMARY KEY (replicate, generation, robot));
 CREATE TABLE IF NOT EXISTS seasons (
     replicate INTEGER, generation INTEGER, mating_seconds REAL,
@@ -49,7 +55,8 @@ CREATE TABLE IF NOT EXISTS checkpoint (
 """
 
 SCHEMA_TABLES = ("meta", "robots", "seasons", "frames", "trajectories", "checkpoint")
-ROBOT_MEASURES = ("fitness", "score", "collisions", "distance")
+ROBOT_MEASURES = ("fitness", "score", "collisions", "distance", *COMMAND_COLUMNS)
+ROBOT_COLUMNS = 11 + len(COMMAND_COLUMNS)
 STORE_NAME = "records.sqlite"
 META_KEYS = ("config", "arena", "embevo")
 """What every store's meta holds."""
@@ -64,7 +71,8 @@ class RobotRecord:
     """One robot in one generation: its season and what it did in the mating season.
 
     `chromosome` is the one evaluated in the working season; `mask` the back-mutation
-    mask after the mating season (empty without back-mutation prevention).
+    mask after the mating season (empty without back-mutation prevention);
+    `command_steps` the control periods it spent under FF .. TLL and RESCUE.
     """
 
     replicate: int
@@ -78,6 +86,10 @@ class RobotRecord:
     mask: bytes
     collisions: int
     distance: float
+    command_steps: tuple[int, ...]
+
+    def row(self) -> tuple:
+        return (*astuple(self)[:-1], *self.command_steps)
 
 
 @dataclass(frozen=True)
@@ -264,8 +276,8 @@ class Store:
     ) -> None:
         """Everything about `generation`, and the state to resume after it, atomically."""
         with self._guard(f"write generation {generation + 1}"), self._db:
-            self._db.executemany("INSERT INTO robots VALUES (?,?,?,?,?,?,?,?,?,?,?)",
-                                 (astuple(r) for r in robots))
+            self._db.executemany(f"INSERT INTO robots VALUES ({','.join('?' * ROBOT_COLUMNS)})",
+                                 (r.row() for r in robots))
             self._db.executemany("INSERT INTO seasons VALUES (?,?,?,?,?,?,?)",
                                  (astuple(s) for s in seasons))
             self._db.executemany("INSERT INTO frames VALUES (?,?,?,?,?,?,?,?)",
@@ -300,6 +312,13 @@ class Store:
         return measure_table(self.query(
             f"SELECT generation, robot, role, {check_measure(column)} FROM robots "
             "WHERE replicate = ? ORDER BY generation, robot", (replicate,)))
+
+    def config_data(self) -> dict:
+        """The run's config as stored (a plain table)."""
+        config = self.meta()["config"]
+        if not isinstance(config, dict):
+            raise StoreError(f"{self.path}: its stored config is damaged")
+        return config
 
     def fitness(self, replicate: int) -> np.ndarray:
         """(generations, robots) fitness of one replicate, NaN for dead robots."""

@@ -20,11 +20,11 @@ from pathlib import Path
 
 import numpy as np
 
-from embevo.monitor.store import StoreError, check_measure, measure_table
+from embevo.monitor.store import STEP_COLUMNS, StoreError, check_measure, measure_table
 
 SWEEP_STORE_NAME = "sweep.sqlite"
 
-SCHEMA = """
+SCHEMA = f"""
 CREATE TABLE meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
 CREATE TABLE points (point INTEGER PRIMARY KEY, label TEXT NOT NULL, preset TEXT NOT NULL,
     overrides TEXT NOT NULL, config TEXT NOT NULL);
@@ -33,7 +33,7 @@ CREATE TABLE tasks (point INTEGER, first INTEGER, replicates TEXT NOT NULL,
 CREATE TABLE robots (
     point INTEGER, replicate INTEGER, generation INTEGER, robot INTEGER,
     fitness INTEGER, score REAL, role TEXT, partner INTEGER,
-    chromosome BLOB, mask BLOB, collisions INTEGER, distance REAL,
+    chromosome BLOB, mask BLOB, collisions INTEGER, distance REAL, {STEP_COLUMNS},
     PRIMARY KEY (point, replicate, generation, robot));
 CREATE TABLE seasons (
     point INTEGER, replicate INTEGER, generation INTEGER, mating_seconds REAL,
@@ -194,6 +194,14 @@ class PointView:
     def __init__(self, store: SweepStore, point: int) -> None:
         self.store, self.point = store, point
         self.path = store.path
+
+    def config_data(self) -> dict:
+        """The grid point's resolved config (a plain table)."""
+        rows = self.store.query("SELECT config FROM points WHERE point = ?", (self.point,))
+        try:
+            return json.loads(rows[0][0])
+        except (IndexError, TypeError, ValueError):
+            raise StoreError(f"{self.path}: grid point {self.point} is damaged") from None
 
     def replicates(self) -> list[int]:
         return [r for (r,) in self.store.query(

@@ -63,6 +63,7 @@ class MatingRules:
     mutation_rate: float
     evolvable: np.ndarray
     back_mutation: bool = False
+    back_mutation_keeps_rate: bool = False
     shared_seed: int = 0
     channel: Channel = Channel()
     turnaround: float = 0.02
@@ -368,7 +369,7 @@ class EvolutionaryControl:
         parent = crossover(partner, self.chromosome, rules.evolvable, self.rng) \
             if role.kind == "mate" else partner
         self.chromosome, marked = mutate(parent, rules.evolvable, rules.mutation_rate,
-                                         self.rng, self.marked)
+                                         self.rng, self.marked, rules.back_mutation_keeps_rate)
         if self.marked is not None:
             self.marked = marked
 

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from embevo.fitness import FitnessRules, new_state
+from embevo.fitness import COMMAND_STEPS, FITNESS, FitnessRules, new_state
 from embevo.genome import SPEED_LEVEL_VELOCITY
 from embevo.ramnet import CODE_COUNT
 from embevo.seeding import child, generator, seed_sequence
@@ -37,11 +37,13 @@ Seed = int | np.random.SeedSequence
 
 @dataclass(frozen=True)
 class SeasonResult:
-    """Per arena and robot: fitness, collision count, distance travelled (m)."""
+    """Per arena and robot: fitness, collision count, distance travelled (m), and the
+    steps spent under each command (FF .. TLL, RESCUE) as (arena, robot, 8)."""
 
     fitness: np.ndarray
     collisions: np.ndarray
     distance: np.ndarray
+    command_steps: np.ndarray
     trajectory: Trajectory | None = None
 
 
@@ -135,8 +137,8 @@ class BatchWorld:
         trajectory = None
         if record is not None:
             trajectory = Trajectory(record.arenas, record.every, *rec[2:])
-        return SeasonResult(score[..., 0].copy(), self.status[..., COLLISIONS].copy(),
-                            distance, trajectory)
+        return SeasonResult(score[..., FITNESS].copy(), self.status[..., COLLISIONS].copy(),
+                            distance, score[..., COMMAND_STEPS:].copy(), trajectory)
 
     def step(self, steps: int, score: np.ndarray, distance: np.ndarray, rec=None) -> None:
         """Advance every arena `steps` control periods, accumulating into score/distance."""
