@@ -20,7 +20,7 @@ run: $(STAMP)
 	$(BIN)/embevo run exp3 --out results/exp3 --force
 
 test: $(STAMP)
-	$(BIN)/ruff check src tests benchmarks
+	$(BIN)/ruff check src tests benchmarks studies
 	$(BIN)/python -m pytest -q
 
 bench: $(STAMP)
