@@ -186,3 +186,24 @@ def test_a_high_score_without_movement_is_warned_about():
             return np.full((3, 6), 6.0 if column == "distance" else 100.0)
 
     assert movement_warning(Moving()) is None
+
+
+def test_the_report_shows_what_the_robots_did(tmp_path):
+    run = Run.start(small(generations=30, replicates=3), tmp_path / "r30")
+    run.run()
+    acts = behaviour(run.store)
+    run.close()
+    outcome = embevo("report", tmp_path / "r30", "--markdown")
+    assert outcome.code == 0, outcome.err
+    header, _, row = outcome.out.strip().splitlines()
+    cells = dict(zip([h.strip() for h in header.strip("|").split("|")],
+                     [c.strip() for c in row.strip("|").split("|")], strict=True))
+
+    def cell(values, digits, scale=1.0):
+        q1, median, q3 = np.percentile([v * scale for v in values], [25, 50, 75])
+        return f"{median:.{digits}f} [{q1:.{digits}f}, {q3:.{digits}f}]"
+
+    assert cells["m/min@30"] == cell([a.distance_per_minute[29] for a in acts], 1)
+    assert cells["coll/min@30"] == cell([a.collisions_per_minute[29] for a in acts], 1)
+    assert cells["FF %@30"] == cell([a.ff_share[29] for a in acts], 0, 100)
+    assert cells["m/min@60"] == "-"

@@ -19,15 +19,7 @@ import pytest
 
 from embevo.experiment.config import load_config, parse_config
 from embevo.experiment.runner import Run
-from embevo.experiment.sweep import (
-    Sweep,
-    SweepSpec,
-    batch_size,
-    dask_client,
-    grid_points,
-    parse_grid,
-    plan_tasks,
-)
+from embevo.experiment.sweep import SweepSpec, batch_size, grid_points, parse_grid, plan_tasks
 from embevo.monitor.compare import compare
 from embevo.monitor.store import STORE_NAME, Store
 from embevo.monitor.sweep_store import RECORD_TABLES, SWEEP_STORE_NAME, SweepStore
@@ -105,13 +97,31 @@ def test_tasks_cover_every_replicate_once_and_keep_workers_busy():
     assert batch_size(1, 5, 64) == 1 and batch_size(1, 30, 1) == 8
 
 
-def test_a_sweep_on_a_local_cluster_equals_runs_in_one_process(tmp_path):
-    spec = SweepSpec("t", (str(tiny(tmp_path)),), (parse_grid(RATES),), 3)
-    sweep = Sweep.start(spec, tmp_path / "out")
+LOCAL_SWEEP = """
+import sys
+from pathlib import Path
+from embevo.experiment.sweep import Sweep, SweepSpec, dask_client, parse_grid
+
+if __name__ == "__main__":
+    config, out = sys.argv[1], Path(sys.argv[2])
+    spec = SweepSpec("t", (config,), (parse_grid("{rates}"),), 3)
+    sweep = Sweep.start(spec, out)
     with dask_client(None, 2, False) as (client, workers):
         assert workers == 2
         sweep.run(client, workers, 1)
     sweep.close()
+"""
+
+
+def test_a_sweep_on_a_local_cluster_equals_runs_in_one_process(tmp_path):
+    """The library's own API on a 2-worker LocalCluster (in a process of its own, so that
+    Dask's threads never share the test process with the numba kernels)."""
+    script = tmp_path / "local_sweep.py"
+    script.write_text(LOCAL_SWEEP.replace("{rates}", RATES))
+    done = subprocess.run([sys.executable, str(script), str(tiny(tmp_path)),
+                           str(tmp_path / "out")], capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
+    spec = SweepSpec("t", (str(tmp_path / "tiny.toml"),), (parse_grid(RATES),), 3)
     assert_same_as_runs(tmp_path / "out", spec, tmp_path)
 
 
@@ -143,14 +153,15 @@ def dask_processes(tmp_path):
                                  "--no-nanny", "--no-dashboard", "--host", "127.0.0.1"],
                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
                for _ in range(2)]
+    wait = ("import sys, time\nfrom distributed import Client\n"
+            "with Client(sys.argv[1], timeout='30s') as client:\n"
+            "    deadline = time.monotonic() + 60\n"
+            "    while len(client.scheduler_info()['workers']) < 2:\n"
+            "        assert time.monotonic() < deadline, 'the workers never joined'\n"
+            "        time.sleep(0.2)\n")
     try:
-        from distributed import Client
-
-        deadline = time.monotonic() + 60
-        with Client(address, timeout="30s") as client:
-            while len(client.scheduler_info()["workers"]) < 2:
-                assert time.monotonic() < deadline, "the workers never joined"
-                time.sleep(0.2)
+        subprocess.run([sys.executable, "-c", wait, address], check=True, timeout=120,
+                       capture_output=True)
         yield address, workers
     finally:
         for process in [*workers, scheduler]:

@@ -302,8 +302,12 @@ def dask_client(scheduler: str | None, workers: int | None,
             yield client, max(1, len(client.scheduler_info().get("workers", {})))
         return
     count = workers or max(1, os.cpu_count() or 1)
+    # The scheduler always runs an HTTP server: without --dashboard it serves no dashboard
+    # and listens on a free loopback port; with it, the dashboard is on 127.0.0.1:8787.
     cluster = LocalCluster(n_workers=count, threads_per_worker=1, processes=True,
-                           host="127.0.0.1", dashboard_address=":8787" if dashboard else None,
+                           host="127.0.0.1",
+                           dashboard_address="127.0.0.1:8787" if dashboard else "127.0.0.1:0",
+                           scheduler_kwargs={"dashboard": dashboard},
                            silence_logs=logging.ERROR)
     try:
         with Client(cluster) as client:
