@@ -136,3 +136,13 @@ def test_shipped_arenas_have_no_slot_that_traps_a_robot(name):
         for j in range(i + 1, len(outlines)):
             gap = np.linalg.norm(outlines[i][:, None] - outlines[j][None], axis=-1).min()
             assert not 0.9 * diameter <= gap < 1.4 * diameter, (i, j, gap)
+
+
+def test_step_refuses_arrays_the_kernel_would_overrun():
+    """The compiled kernel does not check bounds: a supervisor state of another width
+    would corrupt memory, so `step` refuses it."""
+    world = BatchWorld(load_arena("simple"), EXP1, arenas=1, robots=2)
+    with pytest.raises(ValueError, match="fitness.new_state"):
+        world.step(1, np.zeros((1, 2, 4), dtype=np.int64), np.zeros((1, 2)))
+    with pytest.raises(ValueError, match="distance"):
+        world.step(1, np.zeros((1, 2, 13), dtype=np.int64), np.zeros((2, 1)))

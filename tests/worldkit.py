@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from embevo.fitness import rules_named
+from embevo.fitness import new_state, rules_named
 from embevo.ramnet import CODE_COUNT
 from embevo.world import BatchWorld, SensorModel
 from embevo.world.arena import build_arena
@@ -32,7 +32,8 @@ def drive(world, command):
 
 
 def advance(world, steps):
-    score = np.zeros((world.arenas, world.robots, 4), dtype=np.int64)
+    score = new_state(world.arenas * world.robots, world.rules.params(world.step_seconds)
+                      ).reshape(world.arenas, world.robots, -1)
     distance = np.zeros((world.arenas, world.robots))
     world.step(steps, score, distance)
     return distance

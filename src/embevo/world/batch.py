@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from embevo.fitness import COMMAND_STEPS, FITNESS, FitnessRules, new_state
+from embevo.fitness import COMMAND_STEPS, FITNESS, STATE_FIELDS, FitnessRules, new_state
 from embevo.genome import SPEED_LEVEL_VELOCITY
 from embevo.ramnet import CODE_COUNT
 from embevo.seeding import child, generator, seed_sequence
@@ -141,7 +141,16 @@ class BatchWorld:
                             distance, score[..., COMMAND_STEPS:].copy(), trajectory)
 
     def step(self, steps: int, score: np.ndarray, distance: np.ndarray, rec=None) -> None:
-        """Advance every arena `steps` control periods, accumulating into score/distance."""
+        """Advance every arena `steps` control periods, accumulating into score (the
+        supervisor's state, `fitness.new_state`) and distance. The compiled kernel does
+        not check bounds, so the shapes are checked here."""
+        shape = (self.arenas, self.robots)
+        if score.shape != (*shape, len(STATE_FIELDS)) or score.dtype != np.int64:
+            raise ValueError(f"score must be int64 of shape {(*shape, len(STATE_FIELDS))} "
+                             f"(fitness.new_state), got {score.dtype} {score.shape}")
+        if distance.shape != shape or distance.dtype != np.float64:
+            raise ValueError(f"distance must be float64 of shape {shape}, got "
+                             f"{distance.dtype} {distance.shape}")
         rec = rec if rec is not None else buffers(None, self.arenas, self.robots, steps)
         g = self._grid
         kernel = run_season if self.arenas > 1 else run_season_serial
