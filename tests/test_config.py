@@ -5,18 +5,33 @@ from typer.testing import CliRunner
 
 from embevo.cli import app
 from embevo.experiment.config import ConfigError, load_config, parse_config, preset_files
+from embevo.fitness import COMMAND_NAMES, resolve_rules
 
 CHAPTER_PRESETS = {"exp1", "exp1-hand", "exp2-hand", "exp2", "exp3", "morphology", "faults"}
 MOVING_VARIANTS = {"exp1-moving", "exp2-moving", "exp3-moving"}
-PRESETS = CHAPTER_PRESETS | MOVING_VARIANTS
+LITERAL_VARIANTS = {"exp1-literal", "exp2-literal", "exp3-literal"}
+PRESETS = CHAPTER_PRESETS | MOVING_VARIANTS | LITERAL_VARIANTS
 
 
 def test_the_presets_are_the_chapters_experiments_and_named_variants():
     assert set(preset_files()) == PRESETS
-    for name in MOVING_VARIANTS:
-        variant, original = load_config(name), load_config(name.removesuffix("-moving"))
-        assert variant.fitness.rules == "chapter-exp1-moving"
-        assert variant.evolution == original.evolution
+    for name in MOVING_VARIANTS | LITERAL_VARIANTS:
+        variant, original = load_config(name), load_config(name.rsplit("-", 1)[0])
+        assert variant.evolution == original.evolution and variant.season == original.season
+    moving = resolve_rules("chapter-exp1-moving")
+    literal = resolve_rules("chapter-exp1")
+    for n in (1, 2, 3):
+        assert load_config(f"exp{n}-moving").fitness.resolved() == moving
+        assert load_config(f"exp{n}-literal").fitness.resolved() == literal
+
+
+def test_the_default_reading_is_the_studys_navigating_one():
+    """docs/reproduction.md: rule 2 pays moving seconds, rule 3's streak ends only at 1 s
+    of FF, rule 4 punishes every collision; the hand-designed presets follow it too."""
+    default = resolve_rules("chapter-exp1-moving", streak_break_seconds=1.0,
+                            punished_commands=list(COMMAND_NAMES))
+    for name in ("exp1", "exp1-hand", "exp2", "exp2-hand", "exp3"):
+        assert load_config(name).fitness.resolved() == default, name
 
 
 @pytest.mark.parametrize("name", sorted(PRESETS))
