@@ -112,7 +112,7 @@ def main() -> None:
     if args.figures:
         args.figures.mkdir(parents=True, exist_ok=True)
         for p in points:
-            if p.label in ("exp3 [literal]", "exp3 [moving]"):
+            if p.label in ("exp3 [literal]", "exp3 [moving+held-ff]"):
                 stem = p.label.replace(" [", "-").rstrip("]")
                 view = store.view(p.point)
                 for kind, draw in (("fitness", average_best_plot), ("behaviour", behaviour_plot)):

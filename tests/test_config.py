@@ -5,7 +5,7 @@ from typer.testing import CliRunner
 
 from embevo.cli import app
 from embevo.experiment.config import ConfigError, load_config, parse_config, preset_files
-from embevo.fitness import COMMAND_NAMES, resolve_rules
+from embevo.fitness import resolve_rules
 
 CHAPTER_PRESETS = {"exp1", "exp1-hand", "exp2-hand", "exp2", "exp3", "morphology", "faults"}
 MOVING_VARIANTS = {"exp1-moving", "exp2-moving", "exp3-moving"}
@@ -26,10 +26,9 @@ def test_the_presets_are_the_chapters_experiments_and_named_variants():
 
 
 def test_the_default_reading_is_the_studys_navigating_one():
-    """docs/reproduction.md: rule 2 pays moving seconds, rule 3's streak ends only at 1 s
-    of FF, rule 4 punishes every collision; the hand-designed presets follow it too."""
-    default = resolve_rules("chapter-exp1-moving", streak_break_seconds=1.0,
-                            punished_commands=list(COMMAND_NAMES))
+    """docs/reproduction.md: rule 2 pays moving seconds and rule 3's streak ends only at
+    1 s of FF; the hand-designed presets follow it too."""
+    default = resolve_rules("chapter-exp1-moving", streak_break_seconds=1.0)
     for name in ("exp1", "exp1-hand", "exp2", "exp2-hand", "exp3"):
         assert load_config(name).fitness.resolved() == default, name
 

@@ -112,7 +112,7 @@ def test_the_robots_figure_shows_the_maximum_and_a_caption(finished):
     assert maximum.get_label() == "maximum 4146" and set(maximum.get_ydata()) == {4146}  # 5 s
     (text,) = figure.texts
     assert text.get_text() == ("preset exp1 | selection elitist | mutation rate 0.03 | "
-                               "rules chapter-exp1-strict | seed 1")
+                               "rules chapter-exp1-moving | seed 1")
 
 
 def test_the_behaviour_figure_has_distance_collisions_and_ff_share(finished):
