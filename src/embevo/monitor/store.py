@@ -20,7 +20,7 @@ import json
 import os
 import sqlite3
 import zipfile
-from collections.abc import Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import astuple, dataclass
 from pathlib import Path
 
@@ -153,8 +153,30 @@ def _ro_uri(path: Path, immutable: bool = False) -> str:
     return f"{path.resolve().as_uri()}?mode=ro{'&immutable=1' if immutable else ''}"
 
 
-class Store:
-    """An experiment's SQLite record; open it with `create`, `open` or `open_readonly`."""
+def create_whole(path: Path, schema: str, fill: Callable[[sqlite3.Connection], None]) -> None:
+    """A new SQLite file at `path` with `schema` and what `fill` writes, made under a
+    temporary name and renamed: a kill leaves either no file or a whole one."""
+    partial = path.with_name(path.name + ".partial")
+    partial.unlink(missing_ok=True)
+    try:
+        db = sqlite3.connect(partial)
+        with db:
+            db.executescript(schema)
+            fill(db)
+        db.close()
+        os.replace(partial, path)
+    except sqlite3.DatabaseError as error:
+        partial.unlink(missing_ok=True)
+        raise StoreError(f"{path}: cannot create it: {error}") from None
+
+
+def write_meta(db: sqlite3.Connection, meta: dict[str, object]) -> None:
+    db.executemany("INSERT INTO meta VALUES (?, ?)", [(k, json.dumps(v)) for k, v in meta.items()])
+
+
+class Records:
+    """What every embevo SQLite record shares: one connection, damage as `StoreError`,
+    and a writer that leaves the file in rollback-journal mode when it closes."""
 
     def __init__(self, path: Path, db: sqlite3.Connection, readonly: bool) -> None:
         self.path, self._db, self.readonly = Path(path), db, readonly
@@ -166,24 +188,35 @@ class Store:
         except sqlite3.DatabaseError as error:
             raise StoreError(f"{self.path}: cannot {doing}: {error}") from None
 
+    def close(self) -> None:
+        """Close; a writer first leaves the file in rollback-journal mode (see module)."""
+        if not self.readonly:
+            with contextlib.suppress(sqlite3.DatabaseError):
+                self._db.execute("PRAGMA journal_mode=DELETE")
+        self._db.close()
+
+    def query(self, sql: str, args: Sequence[object] = ()) -> list[tuple]:
+        """Rows of a read query, with damage reported as a `StoreError`."""
+        with self._guard("read its records"):
+            return self._db.execute(sql, args).fetchall()
+
+    def meta(self) -> dict[str, object]:
+        with self._guard("read its meta"):
+            rows = self._db.execute("SELECT key, value FROM meta").fetchall()
+        try:
+            return {k: json.loads(v) for k, v in rows}
+        except (TypeError, ValueError, RecursionError):
+            raise StoreError(f"{self.path}: its meta is damaged (not JSON)") from None
+
+
+class Store(Records):
+    """An experiment's SQLite record; open it with `create`, `open` or `open_readonly`."""
+
     @classmethod
     def create(cls, path: Path, meta: dict[str, object]) -> Store:
-        """A new store at `path` holding `meta`; made under a temporary name and renamed,
-        so a kill leaves either no store or a whole one."""
+        """A new store at `path` holding `meta`, whole or not at all."""
         path = Path(path)
-        partial = path.with_name(path.name + ".partial")
-        partial.unlink(missing_ok=True)
-        try:
-            db = sqlite3.connect(partial)
-            with db:
-                db.executescript(SCHEMA)
-                db.executemany("INSERT INTO meta VALUES (?, ?)",
-                               [(k, json.dumps(v)) for k, v in meta.items()])
-            db.close()
-            os.replace(partial, path)
-        except sqlite3.DatabaseError as error:
-            partial.unlink(missing_ok=True)
-            raise StoreError(f"{path}: cannot create the store: {error}") from None
+        create_whole(path, SCHEMA, lambda db: write_meta(db, meta))
         return cls.open(path)
 
     @classmethod
@@ -250,21 +283,6 @@ class Store:
             self._db.close()
             raise StoreError(f"{self.path}: holds no run (meta lacks {', '.join(absent)})")
 
-    def close(self) -> None:
-        """Close; a writer first leaves the file in rollback-journal mode (see module)."""
-        if not self.readonly:
-            with contextlib.suppress(sqlite3.DatabaseError):
-                self._db.execute("PRAGMA journal_mode=DELETE")
-        self._db.close()
-
-    def meta(self) -> dict[str, object]:
-        with self._guard("read its meta"):
-            rows = self._db.execute("SELECT key, value FROM meta").fetchall()
-        try:
-            return {k: json.loads(v) for k, v in rows}
-        except (TypeError, ValueError, RecursionError):
-            raise StoreError(f"{self.path}: its meta is damaged (not JSON)") from None
-
     def write_generation(
         self,
         generation: int,
@@ -296,11 +314,6 @@ class Store:
         with self._guard("read its checkpoint"):
             row = self._db.execute("SELECT generation FROM checkpoint").fetchone()
         return 0 if row is None else int(row[0])
-
-    def query(self, sql: str, args: Sequence[object] = ()) -> list[tuple]:
-        """Rows of a read query, with damage reported as a `StoreError`."""
-        with self._guard("read its records"):
-            return self._db.execute(sql, args).fetchall()
 
     def replicates(self) -> list[int]:
         return [r for (r,) in self.query(

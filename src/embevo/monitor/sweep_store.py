@@ -10,17 +10,23 @@ statistics and figures of runs work on it unchanged.
 
 from __future__ import annotations
 
-import contextlib
 import json
-import os
 import sqlite3
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from embevo.monitor.store import STEP_COLUMNS, StoreError, check_measure, measure_table
+from embevo.monitor.store import (
+    STEP_COLUMNS,
+    Records,
+    StoreError,
+    check_measure,
+    create_whole,
+    measure_table,
+    write_meta,
+)
 
 SWEEP_STORE_NAME = "sweep.sqlite"
 
@@ -61,40 +67,22 @@ class PointRecord:
     config: dict
 
 
-class SweepStore:
+class SweepStore(Records):
     """A sweep's SQLite record; one writer (the sweep's driver), any number of readers."""
-
-    def __init__(self, path: Path, db: sqlite3.Connection, readonly: bool) -> None:
-        self.path, self._db, self.readonly = Path(path), db, readonly
-
-    @contextlib.contextmanager
-    def _guard(self, doing: str) -> Iterator[None]:
-        try:
-            yield
-        except sqlite3.DatabaseError as error:
-            raise StoreError(f"{self.path}: cannot {doing}: {error}") from None
 
     @classmethod
     def create(cls, path: Path, meta: dict[str, object],
                points: Sequence[PointRecord]) -> SweepStore:
         """A new store holding the sweep's meta and grid points, made whole or not at all."""
         path = Path(path)
-        partial = path.with_name(path.name + ".partial")
-        partial.unlink(missing_ok=True)
-        try:
-            db = sqlite3.connect(partial)
-            with db:
-                db.executescript(SCHEMA)
-                db.executemany("INSERT INTO meta VALUES (?, ?)",
-                               [(k, json.dumps(v)) for k, v in meta.items()])
-                db.executemany("INSERT INTO points VALUES (?, ?, ?, ?, ?)",
-                               [(p.point, p.label, p.preset, json.dumps(p.overrides),
-                                 json.dumps(p.config)) for p in points])
-            db.close()
-            os.replace(partial, path)
-        except sqlite3.DatabaseError as error:
-            partial.unlink(missing_ok=True)
-            raise StoreError(f"{path}: cannot create the sweep store: {error}") from None
+
+        def fill(db: sqlite3.Connection) -> None:
+            write_meta(db, meta)
+            db.executemany("INSERT INTO points VALUES (?, ?, ?, ?, ?)",
+                           [(p.point, p.label, p.preset, json.dumps(p.overrides),
+                             json.dumps(p.config)) for p in points])
+
+        create_whole(path, SCHEMA, fill)
         return cls.open(path)
 
     @classmethod
@@ -129,23 +117,6 @@ class SweepStore:
             db.close()
             raise StoreError(f"{path}: not an embevo sweep store")
         return cls(path, db, readonly)
-
-    def close(self) -> None:
-        if not self.readonly:
-            with contextlib.suppress(sqlite3.DatabaseError):
-                self._db.execute("PRAGMA journal_mode=DELETE")
-        self._db.close()
-
-    def query(self, sql: str, args: Sequence[object] = ()) -> list[tuple]:
-        with self._guard("read its records"):
-            return self._db.execute(sql, args).fetchall()
-
-    def meta(self) -> dict[str, object]:
-        rows = self.query("SELECT key, value FROM meta")
-        try:
-            return {k: json.loads(v) for k, v in rows}
-        except (TypeError, ValueError):
-            raise StoreError(f"{self.path}: its meta is damaged (not JSON)") from None
 
     def points(self) -> list[PointRecord]:
         rows = self.query("SELECT point, label, preset, overrides, config FROM points "
