@@ -242,7 +242,7 @@ def test_a_full_disk_stops_the_run_in_one_line_and_resume_continues(tmp_path, mo
     assert_stopped(outcome, contains="full")
     assert f"embevo resume {out}" in outcome.err
     kept = generations_done(out)
-    assert 1 <= kept < 6
+    assert 0 < kept < 6
     assert f"the {kept} finished generations are kept" in outcome.err
     assert embevo("resume", out).code == 0
     assert records(out) == records(whole)

@@ -189,7 +189,7 @@ def test_a_killed_worker_loses_nothing(tmp_path, dask_processes):
                               "--scheduler", address, "--out", str(out)],
                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     recorded = wait_for_tasks(out, sweep)
-    assert 1 <= recorded < 12, "the sweep ended before a worker could be killed"
+    assert 0 < recorded < 12, "the sweep ended before a worker could be killed"
     workers[0].send_signal(signal.SIGKILL)
     _, err = sweep.communicate(timeout=600)
     assert sweep.returncode == 0, err
@@ -223,7 +223,7 @@ def test_an_interrupted_sweep_resumes_to_the_same_store(tmp_path, how):
     store = SweepStore.open_readonly(out / SWEEP_STORE_NAME)
     kept = store.recorded()
     store.close()
-    assert 1 <= len(kept) < 8, "the sweep was not interrupted mid-way"
+    assert 0 < len(kept) < 8, "the sweep was not interrupted mid-way"
     resumed = subprocess.run([*EMBEVO, "sweep", "--resume", str(out), "--workers", "1"],
                              capture_output=True, text=True, timeout=600)
     assert resumed.returncode == 0, resumed.stderr
