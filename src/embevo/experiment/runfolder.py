@@ -48,6 +48,28 @@ def check_out(out: Path) -> None:
         raise FolderError(f"{ancestor} cannot be written (no permission, or a read-only disk)")
 
 
+def check_new(out: Path, store_name: str, force: bool, refusal: str) -> None:
+    """Refuse `out` before anything is built: a path that cannot be a folder, or one that
+    already holds records (`store_name`) when not `force`; `refusal` says what to do."""
+    check_out(out)
+    if (out / store_name).exists() and not force:
+        raise FolderError(refusal)
+
+
+def claim(out: Path, store_name: str, force: bool, refusal: str) -> FolderLock:
+    """Make `out`, lock it, and (with `force`) clear the records it holds: the first
+    writes, once everything is validated. A folder that gained records meanwhile is
+    refused without `force`."""
+    out.mkdir(parents=True, exist_ok=True)
+    lock = FolderLock(out)
+    if (out / store_name).exists():
+        if not force:
+            lock.release()
+            raise FolderError(refusal)
+        clear(out, store_name)
+    return lock
+
+
 class FolderLock:
     """An exclusive lock on a run folder, held while a process writes it."""
 

@@ -206,21 +206,15 @@ class Run:
         """
         ids = replicate_ids(config, replicates)
         out = Path(out)
-        runfolder.check_out(out)
-        store_path = out / STORE_NAME
-        if store_path.exists() and not force:
-            raise RunError(f"{out} already holds a run; use --force to overwrite it, "
-                           f"or `embevo resume {out}` to continue it")
+        refusal = (f"{out} already holds a run; use --force to overwrite it, "
+                   f"or `embevo resume {out}` to continue it")
+        runfolder.check_new(out, STORE_NAME, force, refusal)
         arena = load_arena(config.world.arena, config.population.robots)
         population = [new_replicate(config, b) for b in ids]
         world = new_world(config, arena, ids)
-        out.mkdir(parents=True, exist_ok=True)
-        lock = runfolder.FolderLock(out)
+        lock = runfolder.claim(out, STORE_NAME, force, refusal)
+        store_path = out / STORE_NAME
         try:
-            if store_path.exists():
-                if not force:
-                    raise RunError(f"{out} already holds a run; use --force to overwrite it")
-                runfolder.clear(out, STORE_NAME)
             layout = arena.layout.model_dump(mode="json")
             runfolder.write_config(out, config, layout)
             record = runfolder.begin_session(out, provenance or _default_provenance(config))

@@ -333,17 +333,12 @@ class Sweep:
         """A new sweep in `out`; everything is validated before the folder is touched."""
         points = grid_points(spec)
         out = Path(out)
-        runfolder.check_out(out)
+        refusal = (f"{out} already holds a sweep; use --force to overwrite it, or "
+                   f"`embevo sweep --resume {out}` to finish it")
+        runfolder.check_new(out, SWEEP_STORE_NAME, force, refusal)
+        lock = runfolder.claim(out, SWEEP_STORE_NAME, force, refusal)
         path = out / SWEEP_STORE_NAME
-        if path.exists() and not force:
-            raise SweepError(f"{out} already holds a sweep; use --force to overwrite it, or "
-                             f"`embevo sweep --resume {out}` to finish it")
-        out.mkdir(parents=True, exist_ok=True)
-        lock = runfolder.FolderLock(out)
         try:
-            for name in (SWEEP_STORE_NAME, f"{SWEEP_STORE_NAME}-wal",
-                         f"{SWEEP_STORE_NAME}-shm"):
-                (out / name).unlink(missing_ok=True)
             import tomli_w
 
             (out / SPEC_NAME).write_text(
