@@ -246,11 +246,16 @@ def batch_size(points: int, replicates: int, workers: int) -> int:
                                              / (TASKS_PER_WORKER * max(1, workers)))))
 
 
-def plan_tasks(points: int, replicates: int, workers: int) -> list[Task]:
-    """Every task of a sweep, grid point after grid point."""
+def plan_tasks(points: int, replicates: int, workers: int,
+               recorded: set[tuple[int, int]] = frozenset()) -> list[Task]:
+    """The tasks of a sweep still to run, grid point after grid point: the replicates not
+    in `recorded` (point, replicate), batched for `workers`."""
     size = batch_size(points, replicates, workers)
-    return [Task(p, tuple(range(first, min(first + size, replicates))))
-            for p in range(points) for first in range(0, replicates, size)]
+    tasks = []
+    for p in range(points):
+        ids = [b for b in range(replicates) if (p, b) not in recorded]
+        tasks += [Task(p, tuple(ids[i:i + size])) for i in range(0, len(ids), size)]
+    return tasks
 
 
 def run_task(config: dict, replicates: Sequence[int], threads: int | None = None) -> dict:
@@ -377,15 +382,8 @@ class Sweep:
 
     def missing(self, workers: int) -> list[Task]:
         """The tasks whose records are not in the store yet, batched for `workers`."""
-        recorded = self.store.recorded()
-        missing = [(p.point, b) for p in self.points for b in range(self.spec.replicates)
-                   if (p.point, b) not in recorded]
-        size = batch_size(len(self.points), self.spec.replicates, workers)
-        tasks = []
-        for point, group in itertools.groupby(missing, key=lambda pb: pb[0]):
-            ids = [b for _, b in group]
-            tasks += [Task(point, tuple(ids[i:i + size])) for i in range(0, len(ids), size)]
-        return tasks
+        return plan_tasks(len(self.points), self.spec.replicates, workers,
+                          self.store.recorded())
 
     def run(self, client, workers: int, threads: int | None,
             progress: Callable[[TaskDone], None] | None = None) -> None:
