@@ -18,23 +18,23 @@ import time
 import numpy as np
 
 from embevo.fitness import rules_named
-from embevo.ramnet import NetworkSpec, compile_tables, connectivity_matrix
+from embevo.ramnet import Networks, NetworkSpec, connectivity_matrix
 from embevo.world import BatchWorld, SensorModel, load_arena
 
 ROBOTS, SEASON, STEP = 6, 60.0, 0.01
 
 
-def make_world(arenas: int) -> BatchWorld:
+def make_world(arenas: int) -> tuple[BatchWorld, Networks]:
     rng = np.random.default_rng(arenas)
     spec = NetworkSpec()
-    tables = compile_tables(spec, connectivity_matrix(spec, rng),
-                            rng.integers(0, 2, size=(arenas * ROBOTS, spec.total_bits),
-                                         dtype=np.uint8))
+    connectivity = connectivity_matrix(spec, rng)
+    bits = rng.integers(0, 2, size=(arenas, ROBOTS, spec.total_bits), dtype=np.uint8)
     world = BatchWorld(load_arena("complex"), rules_named("chapter-exp1"), arenas=arenas,
                        robots=ROBOTS, seed=arenas,
                        sensors=SensorModel("medium", noise_sd=0.005, false_rate=0.001))
-    world.configure(tables.reshape(arenas, ROBOTS, -1))
-    return world
+    networks = Networks(spec, connectivity, bits)
+    world.configure(networks=networks)
+    return world, networks
 
 
 def first_call() -> str:
@@ -42,19 +42,21 @@ def first_call() -> str:
     times = []
     for arenas in (1, 2):
         start = time.perf_counter()
-        make_world(arenas).working_season(0.1)
+        make_world(arenas)[0].working_season(0.1)
         times.append(time.perf_counter() - start)
     return " ".join(f"{t:.3f}" for t in times)
 
 
 def measure(arenas: int, repeats: int = 3) -> float:
-    world = make_world(arenas)
+    """The best of `repeats` seasons, each of robots just configured (as every
+    generation of a run starts: each network asked afresh for each code it meets)."""
+    world, networks = make_world(arenas)
     world.working_season(0.1)
-    best = min(_timed(world) for _ in range(repeats))
-    return best
+    return min(_timed(world, networks) for _ in range(repeats))
 
 
-def _timed(world: BatchWorld) -> float:
+def _timed(world: BatchWorld, networks: Networks) -> float:
+    world.configure(networks=networks)
     start = time.perf_counter()
     world.working_season(SEASON)
     return time.perf_counter() - start

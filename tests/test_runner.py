@@ -124,18 +124,3 @@ def test_sigkill_at_a_random_generation_then_resume_gives_the_same_records(tmp_p
     subprocess.run([sys.executable, "-m", "embevo", "resume", str(out)], check=True,
                    capture_output=True)
     assert records(out) == records(whole)
-
-
-def test_each_replicate_forms_its_addresses_once(tmp_path, monkeypatch):
-    """The addresses of a connectivity matrix (7 x 65,536) are formed once per replicate,
-    not once per generation and replicate."""
-    import embevo.ramnet as ramnet
-
-    calls = []
-    real = ramnet.neuron_addresses
-    monkeypatch.setattr(ramnet, "neuron_addresses",
-                        lambda *args: calls.append(1) or real(*args))
-    run = Run.start(small(replicates=3, generations=3), tmp_path)
-    run.run()
-    run.close()
-    assert len(calls) == 3

@@ -72,15 +72,19 @@ def test_start_poses_are_seeded_clear_and_apart():
         assert gaps[~np.eye(6, dtype=bool)].min() > 0.2
 
 
-@pytest.mark.parametrize("name", sorted(arena_files()))
-def test_every_shipped_arena_loads_and_is_25_m(name):
+CHAPTER_ARENAS = ("complex", "simple")
+TILED_ARENAS = {"complex-x4": 24, "complex-x16": 96, "complex-x64": 384}
+
+
+@pytest.mark.parametrize("name", CHAPTER_ARENAS)
+def test_every_chapter_arena_loads_and_is_25_m(name):
     arena = load_arena(name)
     assert (arena.width, arena.height) == (2.5, 2.5)
     assert arena.obstacle_perimeter() > 0
 
 
-def test_shipped_arenas_are_the_two_of_the_chapter():
-    assert set(arena_files()) == {"simple", "complex"}
+def test_shipped_arenas_are_the_two_of_the_chapter_and_their_tilings():
+    assert set(arena_files()) == {*CHAPTER_ARENAS, *TILED_ARENAS}
     simple, complex_ = load_arena("simple"), load_arena("complex")
     assert complex_.obstacle_perimeter() >= 2 * simple.obstacle_perimeter()
 
@@ -99,7 +103,8 @@ def test_bad_arenas_are_rejected_naming_the_field(data, message):
 
 
 def test_unknown_arena_name_lists_the_shipped_ones(tmp_path):
-    with pytest.raises(ArenaError, match="shipped: complex, simple"):
+    with pytest.raises(ArenaError, match="shipped: complex, complex-x16, complex-x4, "
+                                         "complex-x64, simple"):
         load_arena("maze")
     with pytest.raises(ArenaError, match="does not exist"):
         load_arena(tmp_path / "missing.toml")
@@ -127,8 +132,10 @@ def obstacle_outlines(arena, per_edge=60):
     return outlines
 
 
-@pytest.mark.parametrize("name", sorted(arena_files()))
+@pytest.mark.parametrize("name", [*CHAPTER_ARENAS, "complex-x4"])
 def test_shipped_arenas_have_no_slot_that_traps_a_robot(name):
+    """complex-x4 has every seam a tiling makes (side by side, one above the other,
+    corner to corner); the larger tilings repeat them."""
     arena = load_arena(name)
     outlines = obstacle_outlines(arena)
     diameter = 0.2

@@ -139,7 +139,7 @@ def new_state(robots: int, params: np.ndarray) -> np.ndarray:
     return state
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def account_step(
     params: np.ndarray, row: np.ndarray, command: int, moving: bool, collided: bool
 ) -> None:
@@ -179,7 +179,7 @@ def account_step(
         row[FITNESS] -= params[P_STREAK_PENALTY]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def supervise(
     params: np.ndarray,
     state: np.ndarray,

@@ -59,6 +59,17 @@ class NetworkSpec:
         return self.groups * self.neurons * self.bits_per_neuron
 
 
+@dataclass(frozen=True)
+class Networks:
+    """Every robot's RAM network, for the world: one connectivity matrix per arena
+    (arenas, neurons, inputs) and each robot's network bits (arenas, robots, total_bits);
+    either broadcasts over arenas."""
+
+    spec: NetworkSpec
+    connectivity: np.ndarray
+    bits: np.ndarray
+
+
 def sensor_of_line(line: int) -> int:
     """The sensor (0-based) whose 2-bit code contains sensor line `line`."""
     return line // 2
@@ -131,32 +142,77 @@ def all_addresses(connectivity: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(neuron_addresses(connectivity, ALL_CODES))
 
 
-@numba.njit(cache=True, inline="always")
-def _network_winners(bits: np.ndarray, addresses: np.ndarray, table: np.ndarray) -> None:
-    """Adders and winner-takes-all for every code of one network (groups, neurons, 2^N).
+UNSEEN = 255
+"""A command-table entry not yet worked out (see `adder_words` and `network_command`)."""
 
-    The groups' adders run side by side in one 64-bit word, eight bits a group: the
-    word for neuron position j and address a holds bit (g, j, a) at bit 8 g.
-    """
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _pack_adders(bits: np.ndarray, words: np.ndarray) -> None:
+    """The groups' adders side by side in 64-bit words, eight bits a group: the word for
+    neuron position j and address a holds bit (g, j, a) at bit 8 g."""
     groups, neurons, width = bits.shape
-    words = np.zeros((neurons, width), dtype=np.uint64)
     for j in range(neurons):
         for a in range(width):
+            words[j, a] = 0
             for g in range(groups):
                 words[j, a] |= np.uint64(bits[g, j, a]) << np.uint64(8 * g)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _winner(total: np.uint64, groups: int) -> int:
+    """Winner-takes-all over the groups' counts packed in `total`, ties to the lowest."""
+    best_group, best_count = 0, -1
+    for g in range(groups):
+        count = int((total >> np.uint64(8 * g)) & np.uint64(0xFF))
+        if count > best_count:
+            best_group, best_count = g, count
+    return best_group
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def network_command(words: np.ndarray, connectivity: np.ndarray, groups: int,
+                    code: int) -> int:
+    """The command one network (its `adder_words`) gives for one code: what the robot's
+    RAM network computes when the code arrives, for the world to memoise."""
+    total = np.uint64(0)
+    for j in range(connectivity.shape[0]):
+        address = 0
+        for i in range(connectivity.shape[1]):
+            address |= ((code >> connectivity[j, i]) & 1) << i
+        total += words[j, address]
+    return _winner(total, groups)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _adder_words(bits: np.ndarray) -> np.ndarray:
+    words = np.zeros((bits.shape[0], bits.shape[2], bits.shape[3]), dtype=np.uint64)
+    for p in range(bits.shape[0]):
+        _pack_adders(bits[p], words[p])
+    return words
+
+
+def adder_words(spec: NetworkSpec, network_bits: np.ndarray) -> np.ndarray:
+    """A stack of networks (P, total_bits) as packed adder words (P, neurons, 2**inputs),
+    the form `network_command` reads."""
+    bits = np.asarray(network_bits, dtype=np.uint8)
+    return _adder_words(np.ascontiguousarray(
+        bits.reshape(-1, spec.groups, spec.neurons, spec.bits_per_neuron)))
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _network_winners(bits: np.ndarray, addresses: np.ndarray, table: np.ndarray) -> None:
+    """Adders and winner-takes-all for every code of one network (groups, neurons, 2^N)."""
+    groups, neurons, width = bits.shape
+    words = np.zeros((neurons, width), dtype=np.uint64)
+    _pack_adders(bits, words)
     for code in range(addresses.shape[1]):
         total = np.uint64(0)
         for j in range(neurons):
             total += words[j, addresses[j, code]]
-        best_group, best_count = 0, -1
-        for g in range(groups):
-            count = int((total >> np.uint64(8 * g)) & np.uint64(0xFF))
-            if count > best_count:
-                best_group, best_count = g, count
-        table[code] = best_group
+        table[code] = _winner(total, groups)
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True, error_model="numpy", parallel=True)
 def _winners(bits: np.ndarray, addresses: np.ndarray) -> np.ndarray:
     """Command tables of a stack of networks, networks in parallel."""
     tables = np.zeros((bits.shape[0], addresses.shape[1]), dtype=np.uint8)
@@ -165,7 +221,7 @@ def _winners(bits: np.ndarray, addresses: np.ndarray) -> np.ndarray:
     return tables
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _winners_serial(bits: np.ndarray, addresses: np.ndarray) -> np.ndarray:
     """`_winners` on one thread, for small stacks (it also compiles faster)."""
     tables = np.zeros((bits.shape[0], addresses.shape[1]), dtype=np.uint8)

@@ -36,7 +36,7 @@ from embevo.monitor.store import (
 )
 from embevo.radio.frames import Channel
 from embevo.radio.medium import MediumConfig, SimMedium
-from embevo.ramnet import NetworkSpec, all_addresses, compile_tables, connectivity_matrix
+from embevo.ramnet import Networks, NetworkSpec, connectivity_matrix
 from embevo.robot.evolution import MatingRules
 from embevo.robot.robot import Robot
 from embevo.seeding import child, generator
@@ -54,11 +54,10 @@ class RunError(RuntimeError):
 
 @dataclass
 class Replicate:
-    """One population: its robots, its radio and the monitor listening to it; the
-    addresses its connectivity forms for every sensor code (for compiling tables)."""
+    """One population: its connectivity matrix, its robots, its radio and the monitor
+    listening to it."""
 
     connectivity: np.ndarray
-    addresses: np.ndarray
     robots: list[Robot]
     medium: SimMedium
     listener: Listener
@@ -148,7 +147,7 @@ def new_replicate(config: Config, b: int) -> Replicate:
                       generator(seed, 4, i), speeds_evolved="speeds" in config.evolution.regions)
         medium.attach(robot.evolution)
         robots.append(robot)
-    return Replicate(connectivity, all_addresses(connectivity), robots, medium, listener)
+    return Replicate(connectivity, robots, medium, listener)
 
 
 def new_world(config: Config, arena: Arena, ids: Sequence[int]) -> BatchWorld:
@@ -324,14 +323,16 @@ class Run:
             if fault.generation == g:
                 for rep in self.replicates:
                     rep.medium.kill(fault.robot)
-        tables, enabled, levels = [], [], []
+        bits, enabled, levels = [], [], []
         for rep in self.replicates:
-            bits = np.stack([network_genes(r.chromosome, self.layout) for r in rep.robots])
-            tables.append(compile_tables(self.spec, rep.connectivity, bits, rep.addresses))
+            bits.append([network_genes(r.chromosome, self.layout) for r in rep.robots])
             enabled.append([r.sensor_module.enabled for r in rep.robots])
             levels.append([r.motor_drive.levels if rep.medium.alive(r.robot_id) else (0, 0, 0)
                            for r in rep.robots])
-        self.world.configure(np.stack(tables), np.array(enabled), np.array(levels))
+        networks = Networks(self.spec, np.stack([rep.connectivity for rep in self.replicates]),
+                            np.array(bits, dtype=np.uint8))
+        self.world.configure(enabled=np.array(enabled), levels=np.array(levels),
+                             networks=networks)
         record = self.config.record
         watched = tuple(k for k, b in enumerate(self.ids) if b in record.trajectory_replicates)
         recording = Recording(record.trajectory_every, watched) if watched else None

@@ -13,13 +13,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from embevo.commands import COMMAND_COUNT
 from embevo.fitness import COMMAND_STEPS, FITNESS, STATE_FIELDS, FitnessRules, new_state
 from embevo.genome import SPEED_LEVEL_VELOCITY
-from embevo.ramnet import CODE_COUNT
+from embevo.ramnet import CODE_COUNT, UNSEEN, Networks, adder_words
 from embevo.seeding import child, generator, seed_sequence
 from embevo.world.arena import Arena
 from embevo.world.body import Body, SensorModel
+from embevo.world.clearance import clearance_field
 from embevo.world.grid import build_grid
+from embevo.world.kernel_data import Drive, Geometry, Population, Recorder, Senses, new_scratch
 from embevo.world.placement import start_poses
 from embevo.world.recording import Recording, Trajectory, buffers
 from embevo.world.rescue import BACK_OFF_SECONDS
@@ -27,10 +30,11 @@ from embevo.world.season import (
     COLLISIONS,
     HELD_AND_RESCUE,
     STATUS_FIELDS,
+    run_arena_season,
     run_season,
-    run_season_serial,
     sense_all,
 )
+from embevo.world.sensors import ray_offsets, sensing_reach
 
 Seed = int | np.random.SeedSequence
 
@@ -64,6 +68,23 @@ def rescue_velocity(levels: np.ndarray) -> np.ndarray:
     return np.where(slow > 0, slow, np.where(medium > 0, medium, fast))
 
 
+ROBOT_CELL_MARGIN = 0.01
+"""Added to the robot grid's cell side (m), beyond the farthest robots interact."""
+
+
+def arena_geometry(arena: Arena, reach: float, radius: float) -> Geometry:
+    """The static arena as the kernels read it, for robots of `radius` that sense up to
+    `reach` from their centre: obstacle grid, clearance field and robot grid."""
+    grid = build_grid(arena, reach)
+    field = clearance_field(arena)
+    robot_cell = max(reach + radius, 2 * radius) + ROBOT_CELL_MARGIN
+    return Geometry(arena.segments, arena.discs, grid.seg_start, grid.seg_ids,
+                    grid.disc_start, grid.disc_ids, float(grid.cell), int(grid.nx),
+                    int(grid.ny), field.lower, float(field.cell), int(field.nx),
+                    int(field.ny), float(robot_cell), max(1, int(arena.width // robot_cell)),
+                    max(1, int(arena.height // robot_cell)))
+
+
 class BatchWorld:
     """B arenas of the same layout, each with R robots, stepped in one compiled loop."""
 
@@ -81,7 +102,14 @@ class BatchWorld:
         self.arena, self.rules, self.body, self.sensors = arena, rules, body, sensors
         self.step_seconds = step_seconds
         self.arenas, self.robots = arenas, robots
-        self._grid = build_grid(arena, body.radius + sensors.range + 0.01)
+        self._senses = Senses(sensors.angles, sensors.beam,
+                              ray_offsets(sensors.angles, sensors.beam), float(sensors.range),
+                              float(sensors.noise_sd), float(sensors.false_rate),
+                              sensing_reach(body.radius, sensors.range, sensors.noise_sd))
+        self._drive = Drive(float(body.radius), float(body.wheel_base), float(step_seconds),
+                            int(round(BACK_OFF_SECONDS / step_seconds)))
+        self._geometry = arena_geometry(arena, self._senses.reach, body.radius)
+        self._scratch = new_scratch(arenas, robots, self._geometry, self._senses)
         self._params = rules.params(step_seconds)
         noise_seeds, self._placement = [], []
         for ss in arena_seeds(seed, arenas):
@@ -93,26 +121,53 @@ class BatchWorld:
         self.status = np.zeros((arenas, robots, len(STATUS_FIELDS)), dtype=np.int64)
         self.clock = np.zeros(arenas, dtype=np.int64)
         self.tables = np.zeros((arenas, robots, CODE_COUNT), dtype=np.uint8)
+        self._words = np.zeros((arenas, robots, 1, 1), dtype=np.uint64)
+        self._connectivity = np.zeros((arenas, 1, 1), dtype=np.int64)
+        self._groups = COMMAND_COUNT
         self.code_mask = np.full((arenas, robots), CODE_COUNT - 1, dtype=np.int64)
         self.levels = np.full((arenas, robots, 3), 10, dtype=np.int64)
 
     def configure(
         self,
-        tables: np.ndarray,
+        tables: np.ndarray | None = None,
         enabled: np.ndarray | None = None,
         levels: np.ndarray | None = None,
+        networks: Networks | None = None,
     ) -> None:
-        """Set every robot's command table (B, R, 65536), enabled sensors (B, R, 8) and
-        speed levels (B, R, 3) as Fast, Medium, Slow; arrays broadcast over arenas."""
+        """Set what each robot is: its command table (B, R, 65536) or its RAM network
+        (`networks`, asked for a code the first time the code arrives, as the robot's
+        hardware would be), its enabled sensors (B, R, 8) and its speed levels (B, R, 3)
+        as Fast, Medium, Slow. Arrays broadcast over arenas; what is not given stays."""
         shape = (self.arenas, self.robots)
-        self.tables = np.ascontiguousarray(np.broadcast_to(tables, (*shape, CODE_COUNT)),
-                                           dtype=np.uint8)
+        if tables is not None and networks is not None:
+            raise ValueError("give a robot its command table or its network, not both")
+        if tables is not None:
+            tables = np.array(np.broadcast_to(tables, (*shape, CODE_COUNT)), dtype=np.uint8)
+            if tables.size and tables.max() >= COMMAND_COUNT:
+                raise ValueError(f"command tables hold commands 0..{COMMAND_COUNT - 1}, "
+                                 f"found {tables.max()}")
+            self.tables = tables
+            self._words = np.zeros((*shape, 1, 1), dtype=np.uint64)
+        if networks is not None:
+            self._set_networks(networks)
         if enabled is not None:
             enabled = np.broadcast_to(np.asarray(enabled, dtype=bool), (*shape, 8))
             pair_bits = (enabled[..., :, None] * np.array([1, 2])).reshape(*shape, 16)
             self.code_mask = (pair_bits.astype(bool) << np.arange(16)).sum(axis=-1)
         if levels is not None:
             self.levels = np.array(np.broadcast_to(levels, (*shape, 3)), dtype=np.int64)
+
+    def _set_networks(self, networks: Networks) -> None:
+        spec, shape = networks.spec, (self.arenas, self.robots)
+        connectivity = np.broadcast_to(np.asarray(networks.connectivity, dtype=np.int64),
+                                       (self.arenas, spec.neurons, spec.inputs))
+        bits = np.broadcast_to(np.asarray(networks.bits, dtype=np.uint8),
+                               (*shape, spec.total_bits))
+        self._words = adder_words(spec, bits.reshape(-1, spec.total_bits)).reshape(
+            *shape, spec.neurons, spec.bits_per_neuron)
+        self._connectivity = np.ascontiguousarray(connectivity)
+        self._groups = spec.groups
+        self.tables = np.full((*shape, CODE_COUNT), UNSEEN, dtype=np.uint8)
 
     def speeds(self) -> np.ndarray:
         """(B, R, 3) wheel velocities: Fast, Medium, rescue speed (m/s)."""
@@ -152,27 +207,19 @@ class BatchWorld:
             raise ValueError(f"distance must be float64 of shape {shape}, got "
                              f"{distance.dtype} {distance.shape}")
         rec = rec if rec is not None else buffers(None, self.arenas, self.robots, steps)
-        g = self._grid
-        kernel = run_season if self.arenas > 1 else run_season_serial
-        kernel(
-            steps, self.pose, self.status, score, distance, self.clock, self.tables,
-            self.code_mask, self.speeds(), self.seeds, self._params, self.body.radius,
-            self.body.wheel_base, self.step_seconds, self.sensors.angles, self.sensors.beam,
-            self.sensors.range,
-            self.sensors.noise_sd, self.sensors.false_rate, self.arena.segments,
-            self.arena.discs, g.seg_start, g.seg_ids, g.disc_start, g.disc_ids, g.cell, g.nx,
-            g.ny, int(round(BACK_OFF_SECONDS / self.step_seconds)), *rec,
-        )
+        population = Population(self.pose, self.status, score, distance, self.clock,
+                                self.tables, self.code_mask, self.speeds(), self.seeds,
+                                self._words, self._connectivity, self._groups)
+        kernel = run_season if self.arenas > 1 else run_arena_season
+        kernel(steps, population, self._geometry, self._senses, self._drive, self._params,
+               Recorder(*rec), self._scratch)
 
     def read_sensors(self) -> np.ndarray:
         """The 16-line code each robot's sensor module reads now, (B, R)."""
-        g = self._grid
-        return sense_all(
-            self.pose, self.code_mask, self.seeds, self.clock, self.body.radius,
-            self.sensors.angles, self.sensors.beam, self.sensors.range, self.sensors.noise_sd,
-            self.sensors.false_rate, self.arena.segments, self.arena.discs, g.seg_start,
-            g.seg_ids, g.disc_start, g.disc_ids, g.cell, g.nx, g.ny,
-        )
+        codes = np.zeros((self.arenas, self.robots), dtype=np.int64)
+        sense_all(self.pose, self.code_mask, self.seeds, self.clock, self.body.radius,
+                  self._geometry, self._senses, self._scratch, codes)
+        return codes
 
     def state(self) -> dict[str, np.ndarray]:
         """Everything needed to resume the bodies exactly (for checkpoints)."""

@@ -7,29 +7,42 @@ import math
 import numba
 import numpy as np
 
-from embevo.world.geometry import closest_on_segment
+from embevo.world.geometry import closest_on_segment, farther_than
+from embevo.world.kernel_data import Geometry, Scratch
+from embevo.world.neighbours import clear_robots, file_robots, neighbours
 
 SECTORS = 12
 SECTOR_WIDTH = 2 * math.pi / SECTORS
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, error_model="numpy")
 def sector_of(bearing: float) -> int:
     """The bumper sector (0 centred on the heading, counter-clockwise) of a bearing in rad."""
     return int(math.floor(bearing / SECTOR_WIDTH + 0.5)) % SECTORS
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, error_model="numpy")
 def cell_of(x: float, y: float, cell: float, nx: int, ny: int) -> int:
     ix = min(nx - 1, max(0, int(x / cell)))
     iy = min(ny - 1, max(0, int(y / cell)))
     return ix * ny + iy
 
 
-@numba.njit(cache=True, inline="always")
-def _push_out(pose, r, px, py, reach, tolerance, touching, depth, contact_angle) -> None:
-    """Keep robot r's centre at least `reach` from point p, noting the contact."""
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def clearance_at(x: float, y: float, geometry: Geometry) -> float:
+    """The clearance field's bound for the fine cell holding (x, y)."""
+    ix = min(geometry.clear_nx - 1, max(0, int(x / geometry.clear_cell)))
+    iy = min(geometry.clear_ny - 1, max(0, int(y / geometry.clear_cell)))
+    return geometry.clearance[ix * geometry.clear_ny + iy]
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _push_out(pose, r, px, py, reach, tolerance, touching, depth, contact_angle) -> bool:
+    """Keep robot r's centre at least `reach` from point p, noting the contact; whether
+    it had to be pushed."""
     dx, dy = pose[r, 0] - px, pose[r, 1] - py
+    if farther_than(dx, dy, reach + tolerance):
+        return False
     dist = math.hypot(dx, dy)
     overlap = reach - dist
     if overlap > -tolerance:
@@ -40,30 +53,50 @@ def _push_out(pose, r, px, py, reach, tolerance, touching, depth, contact_angle)
         if overlap >= depth[r]:
             depth[r] = overlap
             contact_angle[r] = math.atan2(-dy, -dx)
+    return overlap > 0.0
 
 
-@numba.njit(cache=True)
-def resolve_contacts(pose: np.ndarray, radius: float, segments: np.ndarray, discs: np.ndarray,
-                     seg_start: np.ndarray, seg_ids: np.ndarray, disc_start: np.ndarray,
-                     disc_ids: np.ndarray, cell: float, nx: int, ny: int,
-                     touching: np.ndarray, contact_angle: np.ndarray) -> None:
+TOLERANCE = 1e-6
+"""Bodies this close (m) count as touching."""
+PASSES = 4
+"""Most passes of pushing bodies apart in one step."""
+
+
+@numba.njit(cache=True, error_model="numpy", _nrt=False)
+def resolve_contacts(pose: np.ndarray, radius: float, geometry: Geometry,
+                     scratch: Scratch) -> None:
     """Push every robot of one arena out of walls, obstacles and each other, in place.
 
-    `touching[r]` becomes True when robot r touches anything, and `contact_angle[r]` the
-    world direction from its centre to the deepest contact.
+    `scratch.touching[r]` becomes True when robot r touches anything, and
+    `scratch.contact_angle[r]` the
+    world direction from its centre to the deepest contact. Each pass pushes pairs in
+    the order of all pairs (r, q > r), then each robot out of the arena; a pass that
+    pushes nothing leaves the next ones nothing to do, so passes stop there. A contact
+    within the tolerance but without overlap still gives its direction (depth starts
+    below any overlap).
     """
     robots = pose.shape[0]
-    depth = np.zeros(robots)
+    depth, touching, contact_angle, near = scratch.depth, scratch.touching, \
+        scratch.contact_angle, scratch.near
     for r in range(robots):
         touching[r] = False
-    tolerance = 1e-6
-    for _ in range(4):
+        depth[r] = -math.inf
+    segments, seg_start, seg_ids = geometry.segments, geometry.seg_start, geometry.seg_ids
+    discs, disc_start, disc_ids = geometry.discs, geometry.disc_start, geometry.disc_ids
+    cell, nx, ny = geometry.cell, geometry.nx, geometry.ny
+    for _ in range(PASSES):
+        pushed = False
+        file_robots(pose, geometry, scratch)
         for r in range(robots):
-            for q in range(r + 1, robots):
+            for i in range(neighbours(r, True, geometry, scratch)):
+                q = near[i]
                 dx, dy = pose[q, 0] - pose[r, 0], pose[q, 1] - pose[r, 1]
+                if farther_than(dx, dy, 2 * radius + TOLERANCE):
+                    continue
                 dist = math.hypot(dx, dy)
                 overlap = 2 * radius - dist
-                if overlap > -tolerance:
+                if overlap > -TOLERANCE:
+                    pushed = pushed or overlap > 0.0
                     ux, uy = (dx / dist, dy / dist) if dist > 0 else (1.0, 0.0)
                     push = 0.5 * max(overlap, 0.0)
                     pose[r, 0] -= ux * push
@@ -78,14 +111,22 @@ def resolve_contacts(pose: np.ndarray, radius: float, segments: np.ndarray, disc
                     if overlap >= depth[q]:
                         depth[q] = overlap
                         contact_angle[q] = math.atan2(-uy, -ux)
+        clear_robots(robots, scratch)
         for r in range(robots):
+            if clearance_at(pose[r, 0], pose[r, 1], geometry) > radius + TOLERANCE:
+                continue
             c = cell_of(pose[r, 0], pose[r, 1], cell, nx, ny)
             for n in range(seg_start[c], seg_start[c + 1]):
                 s = seg_ids[n]
                 px, py = closest_on_segment(pose[r, 0], pose[r, 1], segments[s, 0],
                                             segments[s, 1], segments[s, 2], segments[s, 3])
-                _push_out(pose, r, px, py, radius, tolerance, touching, depth, contact_angle)
+                if _push_out(pose, r, px, py, radius, TOLERANCE, touching, depth,
+                             contact_angle):
+                    pushed = True
             for n in range(disc_start[c], disc_start[c + 1]):
                 d = disc_ids[n]
-                _push_out(pose, r, discs[d, 0], discs[d, 1], radius + discs[d, 2], tolerance,
-                          touching, depth, contact_angle)
+                if _push_out(pose, r, discs[d, 0], discs[d, 1], radius + discs[d, 2],
+                             TOLERANCE, touching, depth, contact_angle):
+                    pushed = True
+        if not pushed:
+            break

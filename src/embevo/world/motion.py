@@ -11,7 +11,7 @@ from embevo.commands import Command
 FF, TLS1, TRS1, TRS2, TLS2, TRL, TLL = (int(c) for c in Command)
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, error_model="numpy")
 def wheel_speeds(command: int, fast: float, medium: float):
     """(left, right) wheel velocities in m/s for a command.
 
@@ -31,7 +31,7 @@ def wheel_speeds(command: int, fast: float, medium: float):
     return 0.0, 0.0
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, error_model="numpy")
 def integrate(x: float, y: float, heading: float, left: float, right: float,
               wheel_base: float, dt: float):
     """The pose after dt s at constant wheel speeds (exact arc integration)."""

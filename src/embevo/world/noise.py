@@ -16,7 +16,7 @@ _MIX1 = np.uint64(0xBF58476D1CE4E5B9)
 _MIX2 = np.uint64(0x94D049BB133111EB)
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, error_model="numpy")
 def splitmix(z: np.uint64) -> np.uint64:
     """The splitmix64 finaliser: a bijective scramble of 64 bits."""
     z = z + _GOLDEN
@@ -25,17 +25,40 @@ def splitmix(z: np.uint64) -> np.uint64:
     return z ^ (z >> np.uint64(31))
 
 
-@numba.njit(cache=True, inline="always")
-def uniform(seed: np.uint64, clock: np.int64, robot: np.int64, channel: np.int64) -> float:
-    """A uniform draw in [0, 1) for this arena, step, robot and channel."""
-    z = splitmix(seed ^ splitmix(np.uint64(clock)))
-    z = splitmix(z ^ np.uint64(robot * 64 + channel))
+NORMAL_BOUND = 8.6
+"""No `normal` draw exceeds this in size: u1 < 1 is a multiple of 2**-53, so
+sqrt(-2 ln(1 - u1)) <= sqrt(106 ln 2) = 8.5717. A distance more than NORMAL_BOUND
+noise deviations past a threshold can never be read below it."""
+
+
+@numba.njit(cache=True, error_model="numpy")
+def step_key(seed: np.uint64, clock: np.int64) -> np.uint64:
+    """The part of every draw that only the arena and the step fix (worked out once a step)."""
+    return splitmix(seed ^ splitmix(np.uint64(clock)))
+
+
+@numba.njit(cache=True, error_model="numpy")
+def keyed_uniform(key: np.uint64, robot: np.int64, channel: np.int64) -> float:
+    """`uniform` from a step's key."""
+    z = splitmix(key ^ np.uint64(robot * 64 + channel))
     return float(z >> np.uint64(11)) * (1.0 / 9007199254740992.0)
 
 
-@numba.njit(cache=True, inline="always")
-def normal(seed: np.uint64, clock: np.int64, robot: np.int64, channel: np.int64) -> float:
-    """A standard normal draw (Box-Muller over two uniform channels)."""
-    u1 = uniform(seed, clock, robot, 2 * channel)
-    u2 = uniform(seed, clock, robot, 2 * channel + 1)
+@numba.njit(cache=True, error_model="numpy")
+def keyed_normal(key: np.uint64, robot: np.int64, channel: np.int64) -> float:
+    """`normal` from a step's key (Box-Muller over two uniform channels)."""
+    u1 = keyed_uniform(key, robot, 2 * channel)
+    u2 = keyed_uniform(key, robot, 2 * channel + 1)
     return math.sqrt(-2.0 * math.log(1.0 - u1)) * math.cos(2.0 * math.pi * u2)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def uniform(seed: np.uint64, clock: np.int64, robot: np.int64, channel: np.int64) -> float:
+    """A uniform draw in [0, 1) for this arena, step, robot and channel."""
+    return keyed_uniform(step_key(seed, clock), robot, channel)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def normal(seed: np.uint64, clock: np.int64, robot: np.int64, channel: np.int64) -> float:
+    """A standard normal draw for this arena, step, robot and channel, |draw| < NORMAL_BOUND."""
+    return keyed_normal(step_key(seed, clock), robot, channel)

@@ -21,7 +21,7 @@ BACK_OFF_SECONDS = 0.3
 CLEAR_BEARING = 0.75 * math.pi
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, error_model="numpy")
 def rescue_plan(bearing: float, speed: float, wheel_base: float, dt: float, back_steps: int,
                 blocked: bool = False):
     """(drive direction, steps driving, turn direction, steps spinning) for a contact;

@@ -12,8 +12,21 @@ import numpy as np
 
 from embevo.commands import HELD_STEPS, Command
 from embevo.fitness import RESCUE, account_step
+from embevo.ramnet import UNSEEN, network_command
 from embevo.world.contacts import resolve_contacts, sector_of
+from embevo.world.kernel_data import (
+    Drive,
+    Geometry,
+    Population,
+    Recorder,
+    Scratch,
+    Senses,
+    kernel,
+    scratch_row,
+)
 from embevo.world.motion import integrate, wheel_speeds
+from embevo.world.neighbours import clear_robots, file_robots
+from embevo.world.noise import step_key
 from embevo.world.rescue import rescue_plan
 from embevo.world.sensors import sensor_code
 
@@ -30,25 +43,28 @@ TRS2, TLS2 = int(Command.TRS2), int(Command.TLS2)
 FF, TRL, TLL = int(Command.FF), int(Command.TRL), int(Command.TLL)
 
 
-@numba.njit(cache=True)
-def _arena_season(b, steps, pose, status, score, distance, clock, tables, code_mask, speeds,
-                  seeds, params, radius, wheel_base, dt, angles, beam, sensor_range, noise_sd,
-                  false_rate, segments, discs, seg_start, seg_ids, disc_start, disc_ids,
-                  cell, nx, ny, back_steps, rec_slot, rec_every, rec_pose, rec_command,
-                  rec_code, rec_touch):
+@kernel()
+def _arena_season(b: int, steps: int, population: Population, geometry: Geometry,
+                  senses: Senses, drive: Drive, params: np.ndarray, recorder: Recorder,
+                  scratch: Scratch) -> None:
+    pose, status, speeds, score = population.pose, population.status, population.speeds, \
+        population.score
+    tables, words, connectivity = population.tables, population.words, population.connectivity
+    code_mask, distance, groups = population.code_mask, population.distance, population.groups
     robots = pose.shape[1]
     arena_pose = pose[b]
-    left = np.zeros(robots)
-    right = np.zeros(robots)
-    command = np.zeros(robots, dtype=np.int64)
-    rescuing = np.zeros(robots, dtype=np.bool_)
-    driving = np.zeros(robots, dtype=np.bool_)
-    touching = np.zeros(robots, dtype=np.bool_)
-    contact_angle = np.zeros(robots)
-    before = np.zeros((robots, 2))
-    slot = rec_slot[b]
+    radius, wheel_base, dt, back_steps = drive.radius, drive.wheel_base, drive.dt, \
+        drive.back_steps
+    work = scratch_row(scratch, b)
+    left, right, command, rescuing = work.left, work.right, work.command, work.rescuing
+    driving, touching, contact_angle, before = work.driving, work.touching, \
+        work.contact_angle, work.before
+    slot, every = recorder.slot[b], recorder.every
+    rec_pose, rec_command, rec_code, rec_touching = recorder.pose, recorder.command, \
+        recorder.code, recorder.touching
     for t in range(steps):
-        now = clock[b]
+        key = step_key(population.seeds[b], population.clock[b])
+        file_robots(arena_pose, geometry, work)
         for r in range(robots):
             st = status[b, r]
             rescuing[r] = st[DRIVE_LEFT] > 0 or st[TURN_LEFT] > 0
@@ -67,22 +83,25 @@ def _arena_season(b, steps, pose, status, score, distance, clock, tables, code_m
                 command[r] = st[HOLD_COMMAND]
                 st[HOLD_LEFT] -= 1
             else:
-                code = sensor_code(arena_pose, r, radius, angles, beam, sensor_range, noise_sd,
-                                   false_rate, segments, discs, seg_start, seg_ids, disc_start,
-                                   disc_ids, cell, nx, ny, seeds[b], now) & code_mask[b, r]
+                code = sensor_code(arena_pose, r, radius, geometry, senses, work,
+                                   key) & code_mask[b, r]
                 st[CODE] = code
-                command[r] = tables[b, r, code]
-                if command[r] == TRS2 or command[r] == TLS2:
-                    st[HOLD_COMMAND] = command[r]
+                c = tables[b, r, code]
+                if c == UNSEEN:
+                    c = network_command(words[b, r], connectivity[b], groups, code)
+                    tables[b, r, code] = c
+                command[r] = c
+                if c == TRS2 or c == TLS2:
+                    st[HOLD_COMMAND] = c
                     st[HOLD_LEFT] = HOLD - 1
             left[r], right[r] = wheel_speeds(command[r], speeds[b, r, FAST], speeds[b, r, MEDIUM])
+        clear_robots(robots, work)
         for r in range(robots):
             before[r, 0], before[r, 1] = arena_pose[r, 0], arena_pose[r, 1]
             arena_pose[r, 0], arena_pose[r, 1], arena_pose[r, 2] = integrate(
                 arena_pose[r, 0], arena_pose[r, 1], arena_pose[r, 2], left[r], right[r],
                 wheel_base, dt)
-        resolve_contacts(arena_pose, radius, segments, discs, seg_start, seg_ids, disc_start,
-                         disc_ids, cell, nx, ny, touching, contact_angle)
+        resolve_contacts(arena_pose, radius, geometry, work)
         for r in range(robots):
             st = status[b, r]
             distance[b, r] += math.hypot(arena_pose[r, 0] - before[r, 0],
@@ -101,59 +120,48 @@ def _arena_season(b, steps, pose, status, score, distance, clock, tables, code_m
             c = command[r]
             moving = (c == FF or c == TRL or c == TLL) and speeds[b, r, FAST] > 0.0
             account_step(params, score[b, r], c, moving, collided)
-        if slot >= 0 and t % rec_every == 0:
-            k = t // rec_every
+        if slot >= 0 and t % every == 0:
+            k = t // every
             for r in range(robots):
                 rec_pose[slot, k, r, 0] = arena_pose[r, 0]
                 rec_pose[slot, k, r, 1] = arena_pose[r, 1]
                 rec_pose[slot, k, r, 2] = arena_pose[r, 2]
                 rec_command[slot, k, r] = command[r]
                 rec_code[slot, k, r] = status[b, r, CODE]
-                rec_touch[slot, k, r] = touching[r]
-        clock[b] += 1
+                rec_touching[slot, k, r] = touching[r]
+        population.clock[b] += 1
 
 
-@numba.njit(cache=True, parallel=True)
-def run_season(steps, pose, status, score, distance, clock, tables, code_mask, speeds, seeds,
-               params, radius, wheel_base, dt, angles, beam, sensor_range, noise_sd, false_rate,
-               segments, discs, seg_start, seg_ids, disc_start, disc_ids, cell, nx, ny,
-               back_steps, rec_slot, rec_every, rec_pose, rec_command, rec_code, rec_touch):
-    """Step every arena `steps` control periods, arenas in parallel; state in place."""
-    for b in numba.prange(pose.shape[0]):
-        _arena_season(b, steps, pose, status, score, distance, clock, tables, code_mask,
-                      speeds, seeds, params, radius, wheel_base, dt, angles, beam, sensor_range,
-                      noise_sd, false_rate, segments, discs, seg_start, seg_ids, disc_start,
-                      disc_ids, cell, nx, ny, back_steps, rec_slot, rec_every, rec_pose,
-                      rec_command, rec_code, rec_touch)
+@kernel(parallel=True)
+def run_season(steps: int, population: Population, geometry: Geometry, senses: Senses,
+               drive: Drive, params: np.ndarray, recorder: Recorder, scratch: Scratch) -> None:
+    """Step every arena `steps` control periods, arenas in parallel; state in place.
+    (Each arena is a call, not inlined: numba 0.68 loses the writes of a parallel loop
+    body that reads arrays out of a record itself. The index is made int64 so that
+    both kernels share one compiled arena season.)"""
+    for b in numba.prange(population.pose.shape[0]):
+        _arena_season(np.int64(b), steps, population, geometry, senses, drive, params, recorder,
+                      scratch)
 
 
-@numba.njit(cache=True)
-def run_season_serial(steps, pose, status, score, distance, clock, tables, code_mask, speeds,
-                      seeds, params, radius, wheel_base, dt, angles, beam, sensor_range,
-                      noise_sd, false_rate, segments, discs, seg_start, seg_ids, disc_start,
-                      disc_ids, cell, nx, ny, back_steps, rec_slot, rec_every, rec_pose,
-                      rec_command, rec_code, rec_touch):
-    """`run_season` on one thread: a single arena gains nothing from threads, and this
-    kernel compiles in a fraction of the parallel one's time. (Both spell out their
-    arguments: forwarding them as *args compiles about a second slower.)"""
+def run_arena_season(steps: int, population: Population, geometry: Geometry, senses: Senses,
+                     drive: Drive, params: np.ndarray, recorder: Recorder,
+                     scratch: Scratch) -> None:
+    """`run_season` for a batch of one arena, on one thread: called straight from Python,
+    it needs no compiled loop of its own (each compiled layer costs its own compile)."""
+    _arena_season(0, steps, population, geometry, senses, drive, params, recorder, scratch)
+
+
+@kernel()
+def sense_all(pose: np.ndarray, code_mask: np.ndarray, seeds: np.ndarray, clock: np.ndarray,
+              radius: float, geometry: Geometry, senses: Senses, scratch: Scratch,
+              codes: np.ndarray) -> None:
+    """Into `codes` (arena, robot): the code every robot's sensor module reads now."""
     for b in range(pose.shape[0]):
-        _arena_season(b, steps, pose, status, score, distance, clock, tables, code_mask,
-                      speeds, seeds, params, radius, wheel_base, dt, angles, beam, sensor_range,
-                      noise_sd, false_rate, segments, discs, seg_start, seg_ids, disc_start,
-                      disc_ids, cell, nx, ny, back_steps, rec_slot, rec_every, rec_pose,
-                      rec_command, rec_code, rec_touch)
-
-
-@numba.njit(cache=True)
-def sense_all(pose, code_mask, seeds, clock, radius, angles, beam, sensor_range, noise_sd,
-              false_rate, segments, discs, seg_start, seg_ids, disc_start, disc_ids,
-              cell, nx, ny):
-    """The code every robot's sensor module reads now, shape (arena, robot)."""
-    codes = np.zeros(code_mask.shape, dtype=np.int64)
-    for b in range(pose.shape[0]):
+        work = scratch_row(scratch, b)
+        file_robots(pose[b], geometry, work)
+        key = step_key(seeds[b], clock[b])
         for r in range(pose.shape[1]):
-            codes[b, r] = sensor_code(pose[b], r, radius, angles, beam, sensor_range, noise_sd,
-                                      false_rate, segments, discs, seg_start, seg_ids,
-                                      disc_start, disc_ids, cell, nx, ny, seeds[b],
-                                      clock[b]) & code_mask[b, r]
-    return codes
+            codes[b, r] = sensor_code(pose[b], r, radius, geometry, senses, work,
+                                      key) & code_mask[b, r]
+        clear_robots(pose.shape[1], work)

@@ -1,4 +1,12 @@
-"""The infrared sensors and the sensor module: rays to 2-bit codes on 16 lines."""
+"""The infrared sensors and the sensor module: rays to 2-bit codes on 16 lines.
+
+What a sensor reads is fixed by every ray against every wall, obstacle and other robot;
+the acceleration structures only decide what need not be looked at. Nothing farther
+than `senses.reach` from a robot's centre can be read, noise included, so: the clearance
+field skips the arena when nothing static is that near, the obstacle grid lists the few
+edges that may be, the robot grid the robots, and rays are aimed only when something is
+in reach. The codes are those of casting every ray at everything.
+"""
 
 from __future__ import annotations
 
@@ -7,65 +15,126 @@ import math
 import numba
 import numpy as np
 
-from embevo.world.contacts import cell_of
-from embevo.world.geometry import ray_disc, ray_segment, segment_distance
-from embevo.world.noise import normal, uniform
+from embevo.world.contacts import cell_of, clearance_at
+from embevo.world.geometry import (
+    SQUARED_SLACK,
+    farther_than,
+    ray_disc,
+    ray_segment,
+    segment_distance2,
+)
+from embevo.world.kernel_data import Geometry, Scratch, Senses
+from embevo.world.neighbours import neighbours
+from embevo.world.noise import NORMAL_BOUND, keyed_normal, keyed_uniform
+
+REACH_MARGIN = 1e-9
+"""Added to the reach so that rounding in a ray cast never drops an echo (m)."""
 
 
-@numba.njit(cache=True)
-def sensor_code(arena_pose: np.ndarray, r: int, radius: float, angles: np.ndarray,
-                beam: np.ndarray,
-                sensor_range: float, noise_sd: float, false_rate: float,
-                segments: np.ndarray, discs: np.ndarray, seg_start: np.ndarray,
-                seg_ids: np.ndarray, disc_start: np.ndarray, disc_ids: np.ndarray,
-                cell: float, nx: int, ny: int,
-                seed: np.uint64, clock: np.int64) -> int:
-    """The 16-line code robot r's sensor module reads: bit 2k = sensor k within range,
-    bit 2k+1 = within half the range. Each sensor sees the nearest echo over the rays of
-    its beam (offsets `beam`, rad). Other robots reflect IR like obstacles."""
-    x, y, heading = arena_pose[r, 0], arena_pose[r, 1], arena_pose[r, 2]
-    reach = radius + sensor_range
-    c = cell_of(x, y, cell, nx, ny)
-    sensors, rays = angles.shape[0], beam.shape[0]
-    free = np.full(sensors * rays, math.inf)
-    dirs_x = np.empty(sensors * rays)
-    dirs_y = np.empty(sensors * rays)
-    for k in range(sensors):
-        for m in range(rays):
-            dirs_x[k * rays + m] = math.cos(heading + angles[k] + beam[m])
-            dirs_y[k * rays + m] = math.sin(heading + angles[k] + beam[m])
-    for n in range(seg_start[c], seg_start[c + 1]):
-        s = seg_ids[n]
-        ax, ay, bx, by = segments[s, 0], segments[s, 1], segments[s, 2], segments[s, 3]
-        if segment_distance(x, y, ax, ay, bx, by) > reach:
+def sensing_reach(radius: float, sensor_range: float, noise_sd: float) -> float:
+    """How far from a robot's centre an echo can still be read (m)."""
+    return radius + sensor_range + NORMAL_BOUND * noise_sd + REACH_MARGIN
+
+
+def ray_offsets(angles: np.ndarray, beam: np.ndarray) -> np.ndarray:
+    """The unit direction of every ray in the robot's frame, (sensors * rays, 2): ray m
+    of sensor k at angle angles[k] + beam[m] from the heading."""
+    total = (np.asarray(angles)[:, None] + np.asarray(beam)[None, :]).ravel()
+    return np.ascontiguousarray(np.stack([np.cos(total), np.sin(total)], axis=1))
+
+
+@numba.njit(cache=True, error_model="numpy", _nrt=False)
+def aim_rays(heading: float, offsets: np.ndarray, dirs_x: np.ndarray,
+             dirs_y: np.ndarray) -> None:
+    """Every ray's world direction: its offset (`ray_offsets`) turned by the heading."""
+    c, s = math.cos(heading), math.sin(heading)
+    for k in range(offsets.shape[0]):
+        dirs_x[k] = c * offsets[k, 0] - s * offsets[k, 1]
+        dirs_y[k] = s * offsets[k, 0] + c * offsets[k, 1]
+
+
+@numba.njit(cache=True, error_model="numpy", _nrt=False)
+def _aim(heading: float, offsets: np.ndarray, dirs_x: np.ndarray, dirs_y: np.ndarray,
+         free: np.ndarray) -> None:
+    """Point every ray of every beam and clear its free distance."""
+    aim_rays(heading, offsets, dirs_x, dirs_y)
+    for k in range(free.shape[0]):
+        free[k] = math.inf
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def sensor_code(pose: np.ndarray, r: int, radius: float, geometry: Geometry, senses: Senses,
+                scratch: Scratch, key: np.uint64) -> int:
+    """The 16-line code robot r's sensor module reads (robots filed in the robot grid):
+    bit 2k = sensor k within range, bit 2k+1 = within half the range. Each sensor sees
+    the nearest echo over the rays of its beam; other robots reflect IR like obstacles.
+    `key` is the step's noise key (`noise.step_key`)."""
+    x, y, heading = pose[r, 0], pose[r, 1], pose[r, 2]
+    reach, offsets = senses.reach, senses.offsets
+    reach2 = reach * reach * (1.0 + SQUARED_SLACK)
+    free, dirs_x, dirs_y, near = scratch.free, scratch.dirs_x, scratch.dirs_y, scratch.near
+    rays = free.shape[0]
+    aimed = False
+    if clearance_at(x, y, geometry) <= reach:
+        segments, seg_start, seg_ids = geometry.segments, geometry.seg_start, geometry.seg_ids
+        discs, disc_start, disc_ids = geometry.discs, geometry.disc_start, geometry.disc_ids
+        c = cell_of(x, y, geometry.cell, geometry.nx, geometry.ny)
+        for n in range(seg_start[c], seg_start[c + 1]):
+            s = seg_ids[n]
+            ax, ay, bx, by = segments[s, 0], segments[s, 1], segments[s, 2], segments[s, 3]
+            if segment_distance2(x, y, ax, ay, bx, by) > reach2:
+                continue
+            if not aimed:
+                _aim(heading, offsets, dirs_x, dirs_y, free)
+                aimed = True
+            for k in range(rays):
+                free[k] = min(free[k], ray_segment(x, y, dirs_x[k], dirs_y[k], ax, ay, bx, by))
+        for n in range(disc_start[c], disc_start[c + 1]):
+            d = disc_ids[n]
+            cx, cy, cr = discs[d, 0], discs[d, 1], discs[d, 2]
+            if farther_than(x - cx, y - cy, reach + cr):
+                continue
+            if not aimed:
+                _aim(heading, offsets, dirs_x, dirs_y, free)
+                aimed = True
+            for k in range(rays):
+                free[k] = min(free[k], ray_disc(x, y, dirs_x[k], dirs_y[k], cx, cy, cr))
+    for i in range(neighbours(r, False, geometry, scratch)):
+        q = near[i]
+        qx, qy = pose[q, 0], pose[q, 1]
+        if farther_than(x - qx, y - qy, reach + radius):
             continue
-        for k in range(free.shape[0]):
-            free[k] = min(free[k], ray_segment(x, y, dirs_x[k], dirs_y[k], ax, ay, bx, by))
-    for n in range(disc_start[c], disc_start[c + 1]):
-        d = disc_ids[n]
-        if math.hypot(x - discs[d, 0], y - discs[d, 1]) - discs[d, 2] > reach:
-            continue
-        for k in range(free.shape[0]):
-            free[k] = min(free[k], ray_disc(x, y, dirs_x[k], dirs_y[k],
-                                            discs[d, 0], discs[d, 1], discs[d, 2]))
-    for q in range(arena_pose.shape[0]):
-        if q == r:
-            continue
-        qx, qy = arena_pose[q, 0], arena_pose[q, 1]
-        if math.hypot(x - qx, y - qy) - radius > reach:
-            continue
-        for k in range(free.shape[0]):
+        if not aimed:
+            _aim(heading, offsets, dirs_x, dirs_y, free)
+            aimed = True
+        for k in range(rays):
             free[k] = min(free[k], ray_disc(x, y, dirs_x[k], dirs_y[k], qx, qy, radius))
+    return _module_code(r, radius, senses.angles.shape[0], senses.range, senses.noise_sd,
+                        senses.false_rate, free, aimed, key)
+
+
+@numba.njit(cache=True, error_model="numpy", _nrt=False)
+def _module_code(r: int, radius: float, sensors: int, sensor_range: float, noise_sd: float,
+                 false_rate: float, free: np.ndarray, aimed: bool, key: np.uint64) -> int:
+    """The sensor module: each sensor's nearest echo over its rays (`free`, sensor by
+    sensor), with noise and false readings, to two lines. A false reading replaces the
+    sensor's distance, so its noise is not drawn; nor is the noise of an echo too far for
+    any draw to bring it into range."""
+    rays = free.shape[0] // sensors
+    audible = sensor_range + NORMAL_BOUND * noise_sd
     code = 0
     for k in range(sensors):
-        nearest = free[k * rays]
-        for m in range(1, rays):
-            nearest = min(nearest, free[k * rays + m])
-        distance = max(0.0, nearest - radius)
-        if noise_sd > 0.0:
-            distance += noise_sd * normal(seed, clock, r, k)
-        if false_rate > 0.0 and uniform(seed, clock, r, 32 + k) < false_rate:
-            distance = sensor_range * uniform(seed, clock, r, 48 + k)
+        if false_rate > 0.0 and keyed_uniform(key, r, 32 + k) < false_rate:
+            distance = sensor_range * keyed_uniform(key, r, 48 + k)
+        elif aimed:
+            nearest = free[k * rays]
+            for m in range(1, rays):
+                nearest = min(nearest, free[k * rays + m])
+            distance = max(0.0, nearest - radius)
+            if noise_sd > 0.0 and distance < audible:
+                distance += noise_sd * keyed_normal(key, r, k)
+        else:
+            continue
         if distance < sensor_range:
             code |= 1 << (2 * k)
             if distance < 0.5 * sensor_range:

@@ -1,0 +1,71 @@
+"""The clearance field of a static arena: for each cell of a fine grid, a distance that no
+point of the cell is nearer than to any wall or obstacle edge.
+
+Built once per arena. Most robot-steps have nothing within sensor range, and the field
+answers that in one lookup: a robot whose cell's clearance exceeds its reach needs no
+ray cast against the arena and no contact test with it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from embevo.world.arena import Arena
+from embevo.world.geometry import distances_to_segments
+
+CLEARANCE_CELL = 0.025
+"""Cell side of the field (m): a cell's bound is its centre's distance less 1.8 cm."""
+CLEARANCE_CAP = 1.0
+"""Clearances are kept up to this (m); no reach of a robot comes near it."""
+
+
+@dataclass(frozen=True)
+class ClearanceField:
+    """`lower[ix * ny + iy]`: no point of cell (ix, iy) is within this of an edge (m).
+    Inside a cylinder the distance counts as negative: the body is in it."""
+
+    cell: float
+    nx: int
+    ny: int
+    lower: np.ndarray
+
+    def at(self, x: float, y: float) -> float:
+        """The bound for the cell holding (x, y) (clamped to the grid, as the kernels do)."""
+        ix = min(self.nx - 1, max(0, int(x / self.cell)))
+        iy = min(self.ny - 1, max(0, int(y / self.cell)))
+        return float(self.lower[ix * self.ny + iy])
+
+
+def clearance_field(arena: Arena, cell: float = CLEARANCE_CELL,
+                    cap: float = CLEARANCE_CAP) -> ClearanceField:
+    """The field of `arena`. Each obstacle updates only the cells within `cap` of its
+    bounding box, so building costs the obstacles' area of influence, not the arena's."""
+    nx, ny = math.ceil(arena.width / cell), math.ceil(arena.height / cell)
+    half_diagonal = cell * math.sqrt(2) / 2
+    lower = np.full((nx, ny), cap, dtype=np.float64)
+    reach = cap + half_diagonal
+
+    def update(x0: float, y0: float, x1: float, y1: float, distance) -> None:
+        ix = slice(max(0, math.floor((x0 - reach) / cell)),
+                   min(nx, math.floor((x1 + reach) / cell) + 1))
+        iy = slice(max(0, math.floor((y0 - reach) / cell)),
+                   min(ny, math.floor((y1 + reach) / cell) + 1))
+        cx = (np.arange(nx)[ix] + 0.5) * cell
+        cy = (np.arange(ny)[iy] + 0.5) * cell
+        gx, gy = np.meshgrid(cx, cy, indexing="ij")
+        bound = distance(gx.ravel(), gy.ravel()).reshape(gx.shape) - half_diagonal
+        np.minimum(lower[ix, iy], bound, out=lower[ix, iy])
+
+    for s in arena.segments:
+        update(min(s[0], s[2]), min(s[1], s[3]), max(s[0], s[2]), max(s[1], s[3]),
+               lambda px, py, row=s[None, :]: distances_to_segments(px, py, row)[:, 0])
+    for x, y, r in arena.discs:
+        update(x - r, y - r, x + r, y + r,
+               lambda px, py, x=x, y=y, r=r: np.hypot(px - x, py - y) - r)
+    stored = lower.ravel().astype(np.float32)
+    stored = np.where(stored > lower.ravel(), np.nextafter(stored, np.float32(-np.inf)),
+                      stored)
+    return ClearanceField(cell, nx, ny, np.ascontiguousarray(stored, dtype=np.float32))

@@ -1,0 +1,149 @@
+"""The world as the compiled kernels read it: a few named records instead of long
+argument lists. Each groups what one part of the model owns; numba compiles them as
+typed tuples, so reading a field costs what reading a local does."""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numba
+import numpy as np
+
+
+class Geometry(NamedTuple):
+    """The static arena and the grids that find what is near a point.
+
+    Obstacle grid: cell c of side `cell` lists segments `seg_ids[seg_start[c]:seg_start[c+1]]`
+    and discs alike. Clearance field: `clearance[c]` bounds from below the distance from
+    any point of fine cell c to any edge. Robot grid: cells of side `robot_cell`, wide
+    enough that robots that can see or touch each other are in neighbouring cells.
+    """
+
+    segments: np.ndarray
+    discs: np.ndarray
+    seg_start: np.ndarray
+    seg_ids: np.ndarray
+    disc_start: np.ndarray
+    disc_ids: np.ndarray
+    cell: float
+    nx: int
+    ny: int
+    clearance: np.ndarray
+    clear_cell: float
+    clear_nx: int
+    clear_ny: int
+    robot_cell: float
+    robot_nx: int
+    robot_ny: int
+
+
+class Senses(NamedTuple):
+    """The IR sensors: directions (rad), beam ray offsets (rad), every ray's unit
+    direction in the robot's frame (`sensors.ray_offsets`), range, noise, and `reach`, the
+    distance from a robot's centre beyond which nothing can be read, noise included."""
+
+    angles: np.ndarray
+    beam: np.ndarray
+    offsets: np.ndarray
+    range: float
+    noise_sd: float
+    false_rate: float
+    reach: float
+
+
+class Drive(NamedTuple):
+    """The body and its control period: radius, wheel base (m), step (s), and the rescue
+    routine's back-off in steps."""
+
+    radius: float
+    wheel_base: float
+    dt: float
+    back_steps: int
+
+
+class Population(NamedTuple):
+    """Every arena's robots, shaped (arena, robot, ...): bodies, the supervisor's status
+    and score, and each robot's configuration. `tables[b, r, code]` is the command for a
+    code, or UNSEEN until the robot's network (`words`, read through the arena's
+    `connectivity`, winner among `groups`) has been asked."""
+
+    pose: np.ndarray
+    status: np.ndarray
+    score: np.ndarray
+    distance: np.ndarray
+    clock: np.ndarray
+    tables: np.ndarray
+    code_mask: np.ndarray
+    speeds: np.ndarray
+    seeds: np.ndarray
+    words: np.ndarray
+    connectivity: np.ndarray
+    groups: int
+
+
+class Recorder(NamedTuple):
+    """Trajectory buffers: arena b records into slot[b] (-1: not recorded) every `every`
+    steps its poses, commands, codes and contacts."""
+
+    slot: np.ndarray
+    every: int
+    pose: np.ndarray
+    command: np.ndarray
+    code: np.ndarray
+    touching: np.ndarray
+
+
+class Scratch(NamedTuple):
+    """Working arrays, one row per arena, made once with the world (`new_scratch`):
+    the robot grid's lists (`head` per cell, `next` per robot, `home` cell per robot), a
+    neighbour list, the rays' free distances and directions, contact depths and angles,
+    and the step's wheel speeds, commands and flags."""
+
+    head: np.ndarray
+    next: np.ndarray
+    home: np.ndarray
+    near: np.ndarray
+    free: np.ndarray
+    dirs_x: np.ndarray
+    dirs_y: np.ndarray
+    depth: np.ndarray
+    contact_angle: np.ndarray
+    touching: np.ndarray
+    left: np.ndarray
+    right: np.ndarray
+    command: np.ndarray
+    rescuing: np.ndarray
+    driving: np.ndarray
+    before: np.ndarray
+
+
+def new_scratch(arenas: int, robots: int, geometry: Geometry, senses: Senses) -> Scratch:
+    """Working arrays for `arenas` arenas of `robots` robots."""
+    rays = senses.angles.shape[0] * senses.beam.shape[0]
+    shape = (arenas, robots)
+    return Scratch(
+        np.full((arenas, geometry.robot_nx * geometry.robot_ny), -1, dtype=np.int64),
+        np.full(shape, -1, dtype=np.int64), np.zeros(shape, dtype=np.int64),
+        np.zeros(shape, dtype=np.int64), np.full((arenas, rays), np.inf),
+        np.zeros((arenas, rays)), np.zeros((arenas, rays)), np.zeros(shape), np.zeros(shape),
+        np.zeros(shape, dtype=np.bool_), np.zeros(shape), np.zeros(shape),
+        np.zeros(shape, dtype=np.int64), np.zeros(shape, dtype=np.bool_),
+        np.zeros(shape, dtype=np.bool_), np.zeros((arenas, robots, 2)))
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def scratch_row(scratch: Scratch, b: int) -> Scratch:
+    """Arena b's working arrays."""
+    return Scratch(scratch.head[b], scratch.next[b], scratch.home[b], scratch.near[b],
+                   scratch.free[b], scratch.dirs_x[b], scratch.dirs_y[b], scratch.depth[b],
+                   scratch.contact_angle[b], scratch.touching[b], scratch.left[b],
+                   scratch.right[b], scratch.command[b], scratch.rescuing[b],
+                   scratch.driving[b], scratch.before[b])
+
+
+def kernel(*, parallel: bool = False):
+    """numba.njit for the world's outer kernels: cached, and compiled without numba's
+    reference counting (`_nrt=False`). The kernels allocate nothing (their arrays come
+    in, `new_scratch`), and counting references to every array a record hands out costs
+    more than the model's arithmetic: about twice the time of a working season."""
+    return numba.njit(cache=True, parallel=parallel, _nrt=False, error_model="numpy")

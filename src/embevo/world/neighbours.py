@@ -1,0 +1,70 @@
+"""The robot grid: which robots are near which, found through cells, never all pairs.
+
+(Kernels here and in the world read a record's fields into locals before their loops:
+numba counts references on every field read, which inside a loop costs more than the
+work.)
+
+Robots are filed into cells of the robot grid (a linked list per cell); the robots near
+robot r are those filed in r's cell and the eight around it. Filing and clearing cost
+one operation per robot, so the cost per robot-step does not grow with the population.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from embevo.world.kernel_data import Geometry, Scratch
+
+
+@numba.njit(cache=True, error_model="numpy")
+def robot_cell_of(x: float, y: float, geometry: Geometry):
+    """The robot-grid cell (ix, iy) holding (x, y), clamped to the grid."""
+    ix = min(geometry.robot_nx - 1, max(0, int(x / geometry.robot_cell)))
+    iy = min(geometry.robot_ny - 1, max(0, int(y / geometry.robot_cell)))
+    return ix, iy
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def file_robots(pose: np.ndarray, geometry: Geometry, scratch: Scratch) -> None:
+    """File every robot of one arena (pose (R, 3)) into its cell."""
+    head, next_, home, ny = scratch.head, scratch.next, scratch.home, geometry.robot_ny
+    for r in range(pose.shape[0]):
+        ix, iy = robot_cell_of(pose[r, 0], pose[r, 1], geometry)
+        c = ix * ny + iy
+        home[r] = c
+        next_[r] = head[c]
+        head[c] = r
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def clear_robots(robots: int, scratch: Scratch) -> None:
+    """Empty the cells `file_robots` filled (only those: the grid may be large)."""
+    head, home = scratch.head, scratch.home
+    for r in range(robots):
+        head[home[r]] = -1
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def neighbours(r: int, above: bool, geometry: Geometry, scratch: Scratch) -> int:
+    """Fill `scratch.near` with the filed robots in r's cell and the eight around it,
+    other than r (only those numbered above r when `above`), in ascending order; return
+    how many. Ascending order makes pairwise work run in the order all pairs would."""
+    head, next_, near = scratch.head, scratch.next, scratch.near
+    nx, ny = geometry.robot_nx, geometry.robot_ny
+    home = scratch.home[r]
+    ix, iy = home // ny, home % ny
+    count = 0
+    for jx in range(max(0, ix - 1), min(nx, ix + 2)):
+        for jy in range(max(0, iy - 1), min(ny, iy + 2)):
+            q = head[jx * ny + jy]
+            while q >= 0:
+                if q > r or (q != r and not above):
+                    k = count
+                    while k > 0 and near[k - 1] > q:
+                        near[k] = near[k - 1]
+                        k -= 1
+                    near[k] = q
+                    count += 1
+                q = next_[q]
+    return count
