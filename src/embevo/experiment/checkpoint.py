@@ -2,7 +2,8 @@
 
 A run folder is data someone may send you, so a checkpoint holds only numpy arrays and
 plain JSON values, never pickled objects: opening it cannot run code. It is an `.npz`
-archive (read with `allow_pickle=False`) of the world's arrays, every robot's chromosome
+archive, stored uncompressed (one is kept, rewritten every generation), read with
+`allow_pickle=False`, of the world's arrays, every robot's chromosome
 and mask, and one JSON document with everything else, tagged with `FORMAT`; another
 format is refused.
 """
@@ -15,8 +16,15 @@ import zipfile
 
 import numpy as np
 
-FORMAT = 1
-"""The checkpoint layout; bump it when the layout changes."""
+from embevo.monitor.store import arrays_to_bytes
+
+FORMAT = 2
+"""The checkpoint layout; bump it when the layout changes. (2: each replicate's
+chromosomes and masks as one array each; a run checkpointed by an embevo that wrote 1
+is finished by that embevo, whose world it was run in.)"""
+ROBOT_ARRAYS = ("chromosome", "marked")
+"""The robot state values that go into the archive, one (robots, bits) array each per
+replicate; a replicate whose robots have no mask stores none."""
 
 
 class CheckpointError(ValueError):
@@ -25,25 +33,21 @@ class CheckpointError(ValueError):
 
 def pack_checkpoint(world: dict[str, np.ndarray], replicates: list[dict]) -> bytes:
     """The bytes of a checkpoint: the world's arrays and each replicate's state, where a
-    replicate's state is {"medium": {...}, "robots": [robot state, ...]} and a robot's
-    arrays ("chromosome", "marked") go into the archive by name."""
+    replicate's state is {"medium": {...}, "robots": [robot state, ...]}; the robots'
+    arrays (ROBOT_ARRAYS) go into the archive stacked, one array per replicate and key."""
     arrays = {f"world/{k}": np.asarray(v) for k, v in world.items()}
     documents = []
     for b, replicate in enumerate(replicates):
-        robots = []
-        for i, robot in enumerate(replicate["robots"]):
-            plain = dict(robot)
-            for key in ("chromosome", "marked"):
-                value = plain.pop(key)
-                if value is not None:
-                    arrays[f"replicate/{b}/robot/{i}/{key}"] = np.asarray(value)
-            robots.append(plain)
+        robots = [{k: v for k, v in robot.items() if k not in ROBOT_ARRAYS}
+                  for robot in replicate["robots"]]
+        for key in ROBOT_ARRAYS:
+            values = [robot[key] for robot in replicate["robots"]]
+            if values and values[0] is not None:
+                arrays[f"replicate/{b}/{key}"] = np.stack([np.asarray(v) for v in values])
         documents.append({"medium": replicate["medium"], "robots": robots})
     state = {"format": FORMAT, "world": sorted(world), "replicates": documents}
     arrays["state"] = np.frombuffer(json.dumps(state).encode(), dtype=np.uint8)
-    buffer = io.BytesIO()
-    np.savez_compressed(buffer, **arrays)
-    return buffer.getvalue()
+    return arrays_to_bytes(compress=False, **arrays)
 
 
 def unpack_checkpoint(blob: bytes) -> tuple[dict[str, np.ndarray], list[dict]]:
@@ -66,10 +70,11 @@ def unpack_checkpoint(blob: bytes) -> tuple[dict[str, np.ndarray], list[dict]]:
             robots = []
             for i, robot in enumerate(replicate["robots"]):
                 full = dict(robot)
-                for key in ("chromosome", "marked"):
-                    full[key] = arrays.get(f"replicate/{b}/robot/{i}/{key}")
+                for key in ROBOT_ARRAYS:
+                    stacked = arrays.get(f"replicate/{b}/{key}")
+                    full[key] = None if stacked is None else stacked[i]
                 robots.append(full)
             replicates.append({"medium": replicate["medium"], "robots": robots})
-    except (KeyError, TypeError):
+    except (KeyError, TypeError, IndexError):
         raise CheckpointError("the checkpoint is incomplete (damaged)") from None
     return world, replicates

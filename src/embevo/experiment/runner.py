@@ -10,6 +10,7 @@ sensor noise), 3 the radio, (4, i) robot i, 5 the population's shared selection 
 
 from __future__ import annotations
 
+import time
 import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -180,8 +181,14 @@ def _default_provenance(config: Config) -> dict:
     return runfolder.provenance(config.experiment.name, {}, config.experiment.seed)
 
 
+PHASES = ("world", "tables", "mating", "records")
+"""Where a generation's time goes: working seasons, configuring every robot (its network
+and what the world memoises of it), mating seasons, and writing records and checkpoint."""
+
+
 class Run:
-    """A run of one experiment config into one output folder, which it holds locked."""
+    """A run of one experiment config into one output folder, which it holds locked.
+    `timings` adds up the seconds each phase of a generation took (PHASES)."""
 
     def __init__(self, config: Config, arena: Arena, store: Store, world: BatchWorld,
                  ids: tuple[int, ...], replicates: list[Replicate], generation: int,
@@ -192,6 +199,7 @@ class Run:
         self.spec = network_spec(config)
         self.layout = ChromosomeLayout(self.spec.total_bits)
         self._lock, self._provenance = lock, provenance
+        self.timings: dict[str, float] = dict.fromkeys(PHASES, 0.0)
 
     @classmethod
     def start(cls, config: Config, out: Path, force: bool = False,
@@ -301,24 +309,35 @@ class Run:
         """One generation: working season, mating seasons, records and checkpoint, all
         written in one transaction."""
         g = self.generation
-        season = self._working_season(g)
+        clock = time.perf_counter()
+        self._configure_robots(g)
+        clock = self._lap("tables", clock)
+        season = self._working_season()
+        clock = self._lap("world", clock)
         robots, seasons, frames, lengths = [], [], [], []
         for k, (b, rep) in enumerate(zip(self.ids, self.replicates, strict=True)):
             evaluated = [r.chromosome.copy() for r in rep.robots]
             length, fitness = self._mating_season(g, k, rep, season)
             lengths.append(length)
+            clock = self._lap("mating", clock)
             seasons.append(self._season_record(g, b, rep, length))
             frames += self._frame_records(g, b, rep)
             rep.medium.settle()
             robots += self._robot_records(g, k, b, rep, season, fitness, evaluated)
+            clock = self._lap("records", clock)
         self.store.write_generation(g, robots, seasons, frames, self._trajectories(g, season),
                                     self._checkpoint())
+        self._lap("records", clock)
         self.generation = g + 1
         return self._summary(g, season, lengths)
 
-    def _working_season(self, g: int) -> SeasonResult:
-        """Kill the robots that die now, configure every robot from its chromosome, and run
-        the working season in every arena."""
+    def _lap(self, phase: str, since: float) -> float:
+        now = time.perf_counter()
+        self.timings[phase] += now - since
+        return now
+
+    def _configure_robots(self, g: int) -> None:
+        """Kill the robots that die now and configure every robot from its chromosome."""
         for fault in self.config.faults.dead:
             if fault.generation == g:
                 for rep in self.replicates:
@@ -333,6 +352,9 @@ class Run:
                             np.array(bits, dtype=np.uint8))
         self.world.configure(enabled=np.array(enabled), levels=np.array(levels),
                              networks=networks)
+
+    def _working_season(self) -> SeasonResult:
+        """The working season in every arena, recorded where the config asks."""
         record = self.config.record
         watched = tuple(k for k, b in enumerate(self.ids) if b in record.trajectory_replicates)
         recording = Recording(record.trajectory_every, watched) if watched else None

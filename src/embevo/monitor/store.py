@@ -21,7 +21,7 @@ import os
 import sqlite3
 import zipfile
 from collections.abc import Callable, Iterable, Iterator, Sequence
-from dataclasses import astuple, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -66,6 +66,12 @@ class StoreError(RuntimeError):
     """A store that cannot be read or written; the message is one line."""
 
 
+def fields_of(record: object) -> tuple:
+    """A record's fields in order, as they are (`dataclasses.astuple` deep-copies every
+    value, which costs more than writing the row)."""
+    return tuple(vars(record).values())
+
+
 @dataclass(frozen=True)
 class RobotRecord:
     """One robot in one generation: its season and what it did in the mating season.
@@ -89,7 +95,7 @@ class RobotRecord:
     command_steps: tuple[int, ...]
 
     def row(self) -> tuple:
-        return (*astuple(self)[:-1], *self.command_steps)
+        return (*fields_of(self)[:-1], *self.command_steps)
 
 
 @dataclass(frozen=True)
@@ -119,9 +125,20 @@ def pack_bits(bits: np.ndarray | None) -> bytes:
     return b"" if bits is None else np.asarray(bits, dtype=np.uint8).tobytes()
 
 
-def arrays_to_bytes(**arrays: np.ndarray) -> bytes:
+NPZ_LEVEL = 1
+"""zlib level of the stored .npz blobs: level 1 packs trajectories nearly as small as
+numpy's default (6) at a fraction of the time a generation spends writing them."""
+
+
+def arrays_to_bytes(compress: bool = True, **arrays: np.ndarray) -> bytes:
+    """An .npz archive of `arrays` (what `np.load` reads), deflated at NPZ_LEVEL or
+    stored as is."""
     buffer = io.BytesIO()
-    np.savez_compressed(buffer, **arrays)
+    method = zipfile.ZIP_DEFLATED if compress else zipfile.ZIP_STORED
+    with zipfile.ZipFile(buffer, "w", method, compresslevel=NPZ_LEVEL) as archive:
+        for name, array in arrays.items():
+            with archive.open(f"{name}.npy", "w", force_zip64=True) as member:
+                np.lib.format.write_array(member, np.asanyarray(array), allow_pickle=False)
     return buffer.getvalue()
 
 
@@ -297,9 +314,9 @@ class Store(Records):
             self._db.executemany(f"INSERT INTO robots VALUES ({','.join('?' * ROBOT_COLUMNS)})",
                                  (r.row() for r in robots))
             self._db.executemany("INSERT INTO seasons VALUES (?,?,?,?,?,?,?)",
-                                 (astuple(s) for s in seasons))
+                                 (fields_of(s) for s in seasons))
             self._db.executemany("INSERT INTO frames VALUES (?,?,?,?,?,?,?,?)",
-                                 (astuple(f) for f in frames))
+                                 (fields_of(f) for f in frames))
             self._db.executemany("INSERT INTO trajectories VALUES (?,?,?,?)", trajectories)
             self._db.execute("INSERT OR REPLACE INTO checkpoint VALUES (1, ?, ?)",
                              (generation + 1, checkpoint))

@@ -52,6 +52,33 @@ def keyed_normal(key: np.uint64, robot: np.int64, channel: np.int64) -> float:
     return math.sqrt(-2.0 * math.log(1.0 - u1)) * math.cos(2.0 * math.pi * u2)
 
 
+NORMAL_BUCKETS = 4096
+
+
+def _normal_bounds() -> np.ndarray:
+    """For each bucket i of the first uniform u1 of a `keyed_normal` draw (u1 in
+    [i, i+1) / NORMAL_BUCKETS), a bound of the draw's size: sqrt(-2 ln(1 - u1)) grows
+    with u1, so its value at the bucket's top bounds the bucket (widened a little for
+    rounding); the last bucket is bounded by NORMAL_BOUND."""
+    top = np.arange(1, NORMAL_BUCKETS + 1) / NORMAL_BUCKETS
+    with np.errstate(divide="ignore"):
+        bounds = np.sqrt(-2.0 * np.log(1.0 - top)) * (1.0 + 1e-9)
+    bounds[-1] = NORMAL_BOUND
+    return bounds
+
+
+NORMAL_BOUNDS = _normal_bounds()
+
+
+@numba.njit(cache=True, error_model="numpy")
+def keyed_normal_bound(key: np.uint64, robot: np.int64, channel: np.int64) -> float:
+    """A bound of |keyed_normal(key, robot, channel)| from its first uniform alone, at the
+    cost of one hash: enough to tell, most of the time, that the draw cannot move a
+    reading across a threshold, so that the draw itself (a log and a cosine) is skipped."""
+    u1 = keyed_uniform(key, robot, 2 * channel)
+    return NORMAL_BOUNDS[int(u1 * NORMAL_BUCKETS)]
+
+
 @numba.njit(cache=True, error_model="numpy")
 def uniform(seed: np.uint64, clock: np.int64, robot: np.int64, channel: np.int64) -> float:
     """A uniform draw in [0, 1) for this arena, step, robot and channel."""

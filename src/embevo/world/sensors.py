@@ -25,10 +25,13 @@ from embevo.world.geometry import (
 )
 from embevo.world.kernel_data import Geometry, Scratch, Senses
 from embevo.world.neighbours import neighbours
-from embevo.world.noise import NORMAL_BOUND, keyed_normal, keyed_uniform
+from embevo.world.noise import NORMAL_BOUND, keyed_normal, keyed_normal_bound, keyed_uniform
 
 REACH_MARGIN = 1e-9
 """Added to the reach so that rounding in a ray cast never drops an echo (m)."""
+THRESHOLD_MARGIN = 1.0 - 1e-6
+"""A noise draw is skipped only when its bound is this much inside the gap to the
+nearest threshold, so that no rounding of the sum could cross it."""
 
 
 def sensing_reach(radius: float, sensor_range: float, noise_sd: float) -> float:
@@ -119,7 +122,8 @@ def _module_code(r: int, radius: float, sensors: int, sensor_range: float, noise
     """The sensor module: each sensor's nearest echo over its rays (`free`, sensor by
     sensor), with noise and false readings, to two lines. A false reading replaces the
     sensor's distance, so its noise is not drawn; nor is the noise of an echo too far for
-    any draw to bring it into range."""
+    any draw to bring it into range, nor a draw too small (by its bound) to move the
+    reading across either threshold: the lines are what the full draw would give."""
     rays = free.shape[0] // sensors
     audible = sensor_range + NORMAL_BOUND * noise_sd
     code = 0
@@ -132,7 +136,9 @@ def _module_code(r: int, radius: float, sensors: int, sensor_range: float, noise
                 nearest = min(nearest, free[k * rays + m])
             distance = max(0.0, nearest - radius)
             if noise_sd > 0.0 and distance < audible:
-                distance += noise_sd * keyed_normal(key, r, k)
+                gap = min(abs(distance - sensor_range), abs(distance - 0.5 * sensor_range))
+                if noise_sd * keyed_normal_bound(key, r, k) >= gap * THRESHOLD_MARGIN:
+                    distance += noise_sd * keyed_normal(key, r, k)
         else:
             continue
         if distance < sensor_range:
