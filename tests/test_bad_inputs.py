@@ -47,7 +47,7 @@ BAD_VALUES = [
     ("experiment", "replicates", "2000"), ("experiment", "seed", "-1"),
     ("experiment", "seed", "true"), ("experiment", "name", '""'),
     ("experiment", "name", '"../../elsewhere"'), ("experiment", "name", "[1, 2]"),
-    ("population", "robots", "1"), ("population", "robots", "65"),
+    ("population", "robots", "1"), ("population", "robots", "256"),
     ("population", "init", '"clever"'), ("network", "groups", "1"),
     ("network", "groups", "8"), ("network", "neurons", "0"), ("network", "neurons", "256"),
     ("network", "inputs", "0"), ("network", "inputs", "17"), ("network", "inputs", "11"),

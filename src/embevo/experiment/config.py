@@ -27,7 +27,7 @@ from pydantic import (
 from embevo.experiment.handdesigned import HAND_DESIGNED_GROUPS
 from embevo.fitness import COMMAND_NAMES, FITNESS_PRESETS, FitnessRules, resolve_rules
 from embevo.genome import REGIONS, ChromosomeLayout
-from embevo.radio.frames import MAX_CHROMOSOME_BITS
+from embevo.radio.frames import MAX_CHROMOSOME_BITS, MAX_ROBOT_ID
 from embevo.ramnet import CODE_COUNT, NetworkSpec
 from embevo.selection import STRATEGIES
 from embevo.tomlfiles import read_named_toml, shipped_files
@@ -73,7 +73,7 @@ class ExperimentSection(_Section):
 
 
 class PopulationSection(_Section):
-    robots: Annotated[int, Field(ge=2, le=64)] = 6
+    robots: Annotated[int, Field(ge=2, le=MAX_ROBOT_ID)] = 6
     init: Literal["random", "hand-designed"] = "random"
 
 

@@ -35,6 +35,9 @@ class FrameType(IntEnum):
 
 ROLES = ("survive", "mate", "copy", "keep")
 NO_PARTNER = 0
+MAX_ROBOT_ID = 0xFF
+"""Largest robot id a frame's 1-byte source (and partner) field can give: robots are
+1..255, 0 meaning no partner. The most robots one population's radio can address."""
 MAX_PAYLOAD = 0xFFFF
 """Largest payload a frame's 2-byte length field can give (bytes)."""
 MAX_CHROMOSOME_BITS = 0xFFFF

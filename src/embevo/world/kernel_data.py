@@ -97,7 +97,7 @@ class Scratch(NamedTuple):
     """Working arrays, one row per arena, made once with the world (`new_scratch`):
     the robot grid's lists (`head` per cell, `next` per robot, `home` cell per robot), a
     neighbour list, the rays' free distances and directions, contact depths and angles,
-    and the step's wheel speeds, commands and flags."""
+    and the step's wheel speeds, commands, flags and each heading's cosine and sine."""
 
     head: np.ndarray
     next: np.ndarray
@@ -115,6 +115,9 @@ class Scratch(NamedTuple):
     rescuing: np.ndarray
     driving: np.ndarray
     before: np.ndarray
+    sensed: np.ndarray
+    cos_h: np.ndarray
+    sin_h: np.ndarray
 
 
 def new_scratch(arenas: int, robots: int, geometry: Geometry, senses: Senses) -> Scratch:
@@ -128,7 +131,8 @@ def new_scratch(arenas: int, robots: int, geometry: Geometry, senses: Senses) ->
         np.zeros((arenas, rays)), np.zeros((arenas, rays)), np.zeros(shape), np.zeros(shape),
         np.zeros(shape, dtype=np.bool_), np.zeros(shape), np.zeros(shape),
         np.zeros(shape, dtype=np.int64), np.zeros(shape, dtype=np.bool_),
-        np.zeros(shape, dtype=np.bool_), np.zeros((arenas, robots, 2)))
+        np.zeros(shape, dtype=np.bool_), np.zeros((arenas, robots, 2)),
+        np.zeros(shape, dtype=np.bool_), np.zeros(shape), np.zeros(shape))
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
@@ -138,7 +142,8 @@ def scratch_row(scratch: Scratch, b: int) -> Scratch:
                    scratch.free[b], scratch.dirs_x[b], scratch.dirs_y[b], scratch.depth[b],
                    scratch.contact_angle[b], scratch.touching[b], scratch.left[b],
                    scratch.right[b], scratch.command[b], scratch.rescuing[b],
-                   scratch.driving[b], scratch.before[b])
+                   scratch.driving[b], scratch.before[b], scratch.sensed[b],
+                   scratch.cos_h[b], scratch.sin_h[b])
 
 
 def kernel(*, parallel: bool = False):

@@ -35,12 +35,22 @@ def wheel_speeds(command: int, fast: float, medium: float):
 def integrate(x: float, y: float, heading: float, left: float, right: float,
               wheel_base: float, dt: float):
     """The pose after dt s at constant wheel speeds (exact arc integration)."""
+    return integrate_facing(x, y, heading, math.cos(heading), math.sin(heading), left, right,
+                            wheel_base, dt)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def integrate_facing(x: float, y: float, heading: float, cos_heading: float,
+                     sin_heading: float, left: float, right: float, wheel_base: float,
+                     dt: float):
+    """`integrate`, given the cosine and sine of the heading (which the sensors, aiming
+    their rays, have worked out already this step)."""
     v = 0.5 * (left + right)
     omega = (right - left) / wheel_base
     if abs(omega) < 1e-12:
-        return x + v * math.cos(heading) * dt, y + v * math.sin(heading) * dt, heading
+        return x + v * cos_heading * dt, y + v * sin_heading * dt, heading
     new_heading = heading + omega * dt
     radius = v / omega
-    x += radius * (math.sin(new_heading) - math.sin(heading))
-    y -= radius * (math.cos(new_heading) - math.cos(heading))
+    x += radius * (math.sin(new_heading) - sin_heading)
+    y -= radius * (math.cos(new_heading) - cos_heading)
     return x, y, math.atan2(math.sin(new_heading), math.cos(new_heading))

@@ -24,7 +24,7 @@ from embevo.world.kernel_data import (
     kernel,
     scratch_row,
 )
-from embevo.world.motion import integrate, wheel_speeds
+from embevo.world.motion import integrate_facing, wheel_speeds
 from embevo.world.neighbours import clear_robots, file_robots
 from embevo.world.noise import step_key
 from embevo.world.rescue import rescue_plan
@@ -59,6 +59,7 @@ def _arena_season(b: int, steps: int, population: Population, geometry: Geometry
     left, right, command, rescuing = work.left, work.right, work.command, work.rescuing
     driving, touching, contact_angle, before = work.driving, work.touching, \
         work.contact_angle, work.before
+    sensed, cos_h, sin_h = work.sensed, work.cos_h, work.sin_h
     slot, every = recorder.slot[b], recorder.every
     rec_pose, rec_command, rec_code, rec_touching = recorder.pose, recorder.command, \
         recorder.code, recorder.touching
@@ -69,6 +70,7 @@ def _arena_season(b: int, steps: int, population: Population, geometry: Geometry
             st = status[b, r]
             rescuing[r] = st[DRIVE_LEFT] > 0 or st[TURN_LEFT] > 0
             driving[r] = st[DRIVE_LEFT] > 0
+            sensed[r] = False
             if rescuing[r]:
                 command[r] = RESCUE
                 v = speeds[b, r, RESCUE_SPEED]
@@ -83,8 +85,10 @@ def _arena_season(b: int, steps: int, population: Population, geometry: Geometry
                 command[r] = st[HOLD_COMMAND]
                 st[HOLD_LEFT] -= 1
             else:
-                code = sensor_code(arena_pose, r, radius, geometry, senses, work,
-                                   key) & code_mask[b, r]
+                cos_h[r], sin_h[r] = math.cos(arena_pose[r, 2]), math.sin(arena_pose[r, 2])
+                code = sensor_code(arena_pose, r, radius, geometry, senses, work, key,
+                                   cos_h[r], sin_h[r]) & code_mask[b, r]
+                sensed[r] = True
                 st[CODE] = code
                 c = tables[b, r, code]
                 if c == UNSEEN:
@@ -98,9 +102,12 @@ def _arena_season(b: int, steps: int, population: Population, geometry: Geometry
         clear_robots(robots, work)
         for r in range(robots):
             before[r, 0], before[r, 1] = arena_pose[r, 0], arena_pose[r, 1]
-            arena_pose[r, 0], arena_pose[r, 1], arena_pose[r, 2] = integrate(
-                arena_pose[r, 0], arena_pose[r, 1], arena_pose[r, 2], left[r], right[r],
-                wheel_base, dt)
+            heading = arena_pose[r, 2]
+            if not sensed[r]:
+                cos_h[r], sin_h[r] = math.cos(heading), math.sin(heading)
+            arena_pose[r, 0], arena_pose[r, 1], arena_pose[r, 2] = integrate_facing(
+                arena_pose[r, 0], arena_pose[r, 1], heading, cos_h[r], sin_h[r], left[r],
+                right[r], wheel_base, dt)
         resolve_contacts(arena_pose, radius, geometry, work)
         for r in range(robots):
             st = status[b, r]
@@ -162,6 +169,7 @@ def sense_all(pose: np.ndarray, code_mask: np.ndarray, seeds: np.ndarray, clock:
         file_robots(pose[b], geometry, work)
         key = step_key(seeds[b], clock[b])
         for r in range(pose.shape[1]):
-            codes[b, r] = sensor_code(pose[b], r, radius, geometry, senses, work,
-                                      key) & code_mask[b, r]
+            heading = pose[b, r, 2]
+            codes[b, r] = sensor_code(pose[b], r, radius, geometry, senses, work, key,
+                                      math.cos(heading), math.sin(heading)) & code_mask[b, r]
         clear_robots(pose.shape[1], work)

@@ -47,32 +47,33 @@ def ray_offsets(angles: np.ndarray, beam: np.ndarray) -> np.ndarray:
 
 
 @numba.njit(cache=True, error_model="numpy", _nrt=False)
-def aim_rays(heading: float, offsets: np.ndarray, dirs_x: np.ndarray,
+def aim_rays(c: float, s: float, offsets: np.ndarray, dirs_x: np.ndarray,
              dirs_y: np.ndarray) -> None:
-    """Every ray's world direction: its offset (`ray_offsets`) turned by the heading."""
-    c, s = math.cos(heading), math.sin(heading)
+    """Every ray's world direction: its offset (`ray_offsets`) turned by the heading
+    (c, s: the heading's cosine and sine)."""
     for k in range(offsets.shape[0]):
         dirs_x[k] = c * offsets[k, 0] - s * offsets[k, 1]
         dirs_y[k] = s * offsets[k, 0] + c * offsets[k, 1]
 
 
 @numba.njit(cache=True, error_model="numpy", _nrt=False)
-def _aim(heading: float, offsets: np.ndarray, dirs_x: np.ndarray, dirs_y: np.ndarray,
+def _aim(c: float, s: float, offsets: np.ndarray, dirs_x: np.ndarray, dirs_y: np.ndarray,
          free: np.ndarray) -> None:
     """Point every ray of every beam and clear its free distance."""
-    aim_rays(heading, offsets, dirs_x, dirs_y)
+    aim_rays(c, s, offsets, dirs_x, dirs_y)
     for k in range(free.shape[0]):
         free[k] = math.inf
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
 def sensor_code(pose: np.ndarray, r: int, radius: float, geometry: Geometry, senses: Senses,
-                scratch: Scratch, key: np.uint64) -> int:
+                scratch: Scratch, key: np.uint64, cos_h: float, sin_h: float) -> int:
     """The 16-line code robot r's sensor module reads (robots filed in the robot grid):
     bit 2k = sensor k within range, bit 2k+1 = within half the range. Each sensor sees
     the nearest echo over the rays of its beam; other robots reflect IR like obstacles.
-    `key` is the step's noise key (`noise.step_key`)."""
-    x, y, heading = pose[r, 0], pose[r, 1], pose[r, 2]
+    `key` is the step's noise key (`noise.step_key`); cos_h, sin_h the cosine and sine
+    of the robot's heading."""
+    x, y = pose[r, 0], pose[r, 1]
     reach, offsets = senses.reach, senses.offsets
     reach2 = reach * reach * (1.0 + SQUARED_SLACK)
     free, dirs_x, dirs_y, near = scratch.free, scratch.dirs_x, scratch.dirs_y, scratch.near
@@ -88,7 +89,7 @@ def sensor_code(pose: np.ndarray, r: int, radius: float, geometry: Geometry, sen
             if segment_distance2(x, y, ax, ay, bx, by) > reach2:
                 continue
             if not aimed:
-                _aim(heading, offsets, dirs_x, dirs_y, free)
+                _aim(cos_h, sin_h, offsets, dirs_x, dirs_y, free)
                 aimed = True
             for k in range(rays):
                 free[k] = min(free[k], ray_segment(x, y, dirs_x[k], dirs_y[k], ax, ay, bx, by))
@@ -98,7 +99,7 @@ def sensor_code(pose: np.ndarray, r: int, radius: float, geometry: Geometry, sen
             if farther_than(x - cx, y - cy, reach + cr):
                 continue
             if not aimed:
-                _aim(heading, offsets, dirs_x, dirs_y, free)
+                _aim(cos_h, sin_h, offsets, dirs_x, dirs_y, free)
                 aimed = True
             for k in range(rays):
                 free[k] = min(free[k], ray_disc(x, y, dirs_x[k], dirs_y[k], cx, cy, cr))
@@ -108,7 +109,7 @@ def sensor_code(pose: np.ndarray, r: int, radius: float, geometry: Geometry, sen
         if farther_than(x - qx, y - qy, reach + radius):
             continue
         if not aimed:
-            _aim(heading, offsets, dirs_x, dirs_y, free)
+            _aim(cos_h, sin_h, offsets, dirs_x, dirs_y, free)
             aimed = True
         for k in range(rays):
             free[k] = min(free[k], ray_disc(x, y, dirs_x[k], dirs_y[k], qx, qy, radius))

@@ -60,7 +60,8 @@ def tiled_layout(base: Layout, tiles: int, name: str | None = None) -> Layout:
                       for b in base.boxes]
             cylinders += [Cylinder(centre=moved(c.centre), radius=c.radius)
                           for c in base.cylinders]
-    return Layout(name=name or f"{base.name}-x{tiles * tiles}", width=base.width * tiles,
+    default = base.name if tiles == 1 else f"{base.name}-x{tiles * tiles}"
+    return Layout(name=name or default, width=base.width * tiles,
                   height=base.height * tiles, walls=walls, boxes=boxes, cylinders=cylinders)
 
 
