@@ -1,9 +1,14 @@
 """Benchmark of the working-season simulator.
 
-Six robots with random compiled Experiment 1 networks in the complex arena, medium
-range, a 60 s working season. Prints robot-steps per second and the factor over real
-time (simulated arena-seconds per wall second) for B = 1 and B = 64 arenas in one
-process, and the first-call time: cold (numba compiles) and warm (from numba's cache).
+Six robots with random Experiment 1 networks in the complex arena, medium range, noise
+on, a 60 s working season, every robot freshly configured before it (as every generation
+of a run starts). Prints robot-steps per second and the factor over real time
+(simulated arena-seconds per wall second) for
+- B = 1: arenas 0..7 of the batch below, each run alone in a batch of one (one thread);
+- B = 64: the 64 arenas in one batch, in parallel on every core;
+and the first-call time: cold (numba compiles) and warm (from numba's cache).
+Runs against an older embevo too (PYTHONPATH=that/src; robots then get compiled tables),
+so that speed-ups are measured side by side.
 Run: .venv/bin/python benchmarks/sim_throughput.py
 """
 
@@ -18,48 +23,71 @@ import time
 import numpy as np
 
 from embevo.fitness import rules_named
-from embevo.ramnet import Networks, NetworkSpec, connectivity_matrix
+from embevo.ramnet import NetworkSpec, compile_tables, connectivity_matrix
+from embevo.seeding import child
 from embevo.world import BatchWorld, SensorModel, load_arena
 
-ROBOTS, SEASON, STEP = 6, 60.0, 0.01
+try:
+    from embevo.ramnet import Networks
+except ImportError:
+    Networks = None
+
+ROBOTS, SEASON, STEP, BATCH, ALONE, SEED = 6, 60.0, 0.01, 64, 8, 64
 
 
-def make_world(arenas: int) -> tuple[BatchWorld, Networks]:
-    rng = np.random.default_rng(arenas)
+def networks(arenas: slice) -> tuple[NetworkSpec, np.ndarray, np.ndarray]:
+    """One connectivity and the arenas' robots' network bits, the same whichever slice."""
+    rng = np.random.default_rng(SEED)
     spec = NetworkSpec()
     connectivity = connectivity_matrix(spec, rng)
-    bits = rng.integers(0, 2, size=(arenas, ROBOTS, spec.total_bits), dtype=np.uint8)
-    world = BatchWorld(load_arena("complex"), rules_named("chapter-exp1"), arenas=arenas,
-                       robots=ROBOTS, seed=arenas,
+    bits = rng.integers(0, 2, size=(BATCH, ROBOTS, spec.total_bits), dtype=np.uint8)
+    return spec, connectivity, bits[arenas]
+
+
+def make_world(arenas: slice) -> tuple[BatchWorld, object]:
+    spec, connectivity, bits = networks(arenas)
+    count = bits.shape[0]
+    world = BatchWorld(load_arena("complex"), rules_named("chapter-exp1"), arenas=count,
+                       robots=ROBOTS,
+                       seed=[child(SEED, b) for b in range(BATCH)[arenas]],
                        sensors=SensorModel("medium", noise_sd=0.005, false_rate=0.001))
-    networks = Networks(spec, connectivity, bits)
-    world.configure(networks=networks)
-    return world, networks
+    if Networks is not None:
+        configuration = {"networks": Networks(spec, connectivity, bits)}
+    else:
+        tables = compile_tables(spec, connectivity, bits.reshape(-1, spec.total_bits))
+        configuration = {"tables": tables.reshape(count, ROBOTS, -1)}
+    world.configure(**configuration)
+    return world, configuration
 
 
 def first_call() -> str:
-    """Seconds to the first season of one arena (serial kernel), then of two (parallel)."""
+    """Seconds to the first season of one arena, then of two (the parallel kernel)."""
     times = []
-    for arenas in (1, 2):
+    for arenas in (slice(0, 1), slice(0, 2)):
         start = time.perf_counter()
         make_world(arenas)[0].working_season(0.1)
         times.append(time.perf_counter() - start)
     return " ".join(f"{t:.3f}" for t in times)
 
 
-def measure(arenas: int, repeats: int = 3) -> float:
-    """The best of `repeats` seasons, each of robots just configured (as every
-    generation of a run starts: each network asked afresh for each code it meets)."""
-    world, networks = make_world(arenas)
+def season_wall(arenas: slice, repeats: int = 3) -> float:
+    """The best of `repeats` seasons, each of robots just configured."""
+    world, configuration = make_world(arenas)
     world.working_season(0.1)
-    return min(_timed(world, networks) for _ in range(repeats))
+    best = np.inf
+    for _ in range(repeats):
+        world.configure(**configuration)
+        start = time.perf_counter()
+        world.working_season(SEASON)
+        best = min(best, time.perf_counter() - start)
+    return best
 
 
-def _timed(world: BatchWorld, networks: Networks) -> float:
-    world.configure(networks=networks)
-    start = time.perf_counter()
-    world.working_season(SEASON)
-    return time.perf_counter() - start
+def report(label: str, arenas: int, wall: float) -> float:
+    steps = arenas * ROBOTS * SEASON / STEP
+    print(f"{label}: {steps / wall:12,.0f} robot-steps/s, {arenas * SEASON / wall:10,.0f} x "
+          f"real time ({arenas} x {SEASON:.0f} s seasons in {wall:.3f} s)")
+    return steps / wall
 
 
 def main() -> None:
@@ -75,12 +103,11 @@ def main() -> None:
             for _ in range(2))
     for label, (one, many) in (("cold (numba compiles)", cold), ("warm (numba cache)   ", warm)):
         print(f"first call, {label}: {one:6.2f} s for B = 1, {many:6.2f} s more for B > 1")
-    for arenas in (1, 64):
-        wall = measure(arenas)
-        steps = arenas * ROBOTS * SEASON / STEP
-        print(f"B = {arenas:3d}: {steps / wall:12,.0f} robot-steps/s, "
-              f"{arenas * SEASON / wall:10,.0f} x real time "
-              f"({arenas} x {SEASON:.0f} s season in {wall:.3f} s)")
+    alone = sum(season_wall(slice(b, b + 1)) for b in range(ALONE))
+    single = report(f"B =   1 (arenas 0..{ALONE - 1} one at a time)", ALONE, alone)
+    batch = report(f"B = {BATCH:3d} (in parallel)                ", BATCH,
+                   season_wall(slice(0, BATCH)))
+    print(f"B = {BATCH} over B = 1: {batch / single:.2f} x on {os.cpu_count()} cores")
 
 
 if __name__ == "__main__":

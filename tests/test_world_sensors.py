@@ -1,9 +1,11 @@
 import math
 
+import numba
 import numpy as np
 import pytest
 
 from embevo.world import SensorModel
+from embevo.world.noise import keyed_normal, keyed_normal_bound, step_key
 from tests.worldkit import open_arena, world_with
 
 WALL_X = 3.0
@@ -94,3 +96,37 @@ def test_false_readings_happen_at_their_rate():
         world.clock[0] = t
         hits += bin(int(world.read_sensors()[0, 0]) & 0x5555).count("1")
     assert 0.04 < hits / (2000 * 8) < 0.06
+
+
+@numba.njit(cache=True)
+def _draws_and_bounds(count: int, seed: int):
+    draws, bounds = np.zeros(count), np.zeros(count)
+    for i in range(count):
+        key = step_key(np.uint64(seed), np.int64(i // 64))
+        draws[i] = keyed_normal(key, i % 64 // 8, i % 8)
+        bounds[i] = keyed_normal_bound(key, i % 64 // 8, i % 8)
+    return draws, bounds
+
+
+def test_a_noise_draws_bound_holds_and_is_tight_enough_to_skip_most_draws():
+    draws, bounds = _draws_and_bounds(1_000_000, 7)
+    assert (np.abs(draws) <= bounds).all()
+    assert abs(draws).max() > 4.0
+    assert 0.95 < draws.std() < 1.05
+    assert np.mean(bounds < 2.0) > 0.8
+
+
+def test_the_clearance_field_never_exceeds_the_true_clearance():
+    from embevo.world import load_arena
+    from embevo.world.clearance import clearance_field
+
+    rng = np.random.default_rng(4)
+    for name in ("complex", "simple", "complex-x4"):
+        arena = load_arena(name, robots=24 if "x4" in name else 6)
+        field = clearance_field(arena)
+        for x, y in rng.uniform(0, arena.width, size=(3000, 2)):
+            true = arena.clearance(x, y)
+            inside = any(np.hypot(x - cx, y - cy) < r for cx, cy, r in arena.discs)
+            bound = field.at(x, y)
+            assert bound <= (-1e-12 if inside else true)
+            assert bound > min(true, 1.0) - 0.05 or inside
