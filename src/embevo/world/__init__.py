@@ -1,6 +1,6 @@
 """The simulated world of the working season: bodies, walls, physics. It knows no brains:
-it takes each robot's compiled command table and returns sensor codes, collisions and
-fitness."""
+it takes each robot's network (or command table) as data and returns sensor codes,
+collisions and fitness."""
 
 from embevo.world.arena import Arena, ArenaError, load_arena
 from embevo.world.batch import BatchWorld, SeasonResult

@@ -2,8 +2,8 @@
 
 Arrays are shaped (arena, robot, ...); one arena is a batch of one. The world keeps the
 robots' bodies between working seasons (a robot's life is continuous) and takes each
-robot's configuration as data: its compiled command table, its enabled sensors and its
-speed levels.
+robot's configuration as data: its RAM network (asked code by code) or its command
+table, its enabled sensors and its speed levels.
 """
 
 from __future__ import annotations
