@@ -13,6 +13,7 @@ from __future__ import annotations
 import time
 import warnings
 from collections.abc import Callable, Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -46,7 +47,7 @@ from embevo.world import BatchWorld, SensorModel
 from embevo.world.arena import Arena, ArenaError, build_arena, load_arena
 from embevo.world.batch import SeasonResult
 from embevo.world.placement import NoRoomError
-from embevo.world.recording import Recording
+from embevo.world.recording import Recording, Trajectory
 
 
 class RunError(RuntimeError):
@@ -200,6 +201,8 @@ class Run:
         self.layout = ChromosomeLayout(self.spec.total_bits)
         self._lock, self._provenance = lock, provenance
         self.timings: dict[str, float] = dict.fromkeys(PHASES, 0.0)
+        self._recorder = ThreadPoolExecutor(max_workers=1, thread_name_prefix="embevo-records")
+        self._pending: Future | None = None
 
     @classmethod
     def start(cls, config: Config, out: Path, force: bool = False,
@@ -299,15 +302,31 @@ class Run:
         return self.generation >= self.config.experiment.generations
 
     def run(self, progress: Progress | None = None) -> None:
-        """Run every remaining generation, recording and checkpointing each."""
+        """Run every remaining generation, recording and checkpointing each; when it
+        returns, every generation is in the store."""
         while not self.finished:
             summary = self.step()
             if progress:
                 progress(summary)
+        self.flush()
+
+    def flush(self) -> None:
+        """Wait until every finished generation is in the store. A generation's records
+        and checkpoint are written by a recorder thread while the next working season
+        runs; a write that failed raises here, and `generation` then counts only the
+        generations recorded (a run is resumed from its last checkpoint anyway)."""
+        pending = self._pending
+        if pending is None:
+            return
+        error = pending.exception()
+        self._pending = None
+        if error is not None:
+            self.generation -= 1
+            raise error
 
     def step(self) -> GenerationSummary:
-        """One generation: working season, mating seasons, records and checkpoint, all
-        written in one transaction."""
+        """One generation: working season, mating seasons, then its records and checkpoint,
+        all written in one transaction (by the recorder thread, see `flush`)."""
         g = self.generation
         clock = time.perf_counter()
         self._configure_robots(g)
@@ -325,11 +344,21 @@ class Run:
             rep.medium.settle()
             robots += self._robot_records(g, k, b, rep, season, fitness, evaluated)
             clock = self._lap("records", clock)
-        self.store.write_generation(g, robots, seasons, frames, self._trajectories(g, season),
-                                    self._checkpoint())
+        world_state, states = self.world.state(), [rep.state() for rep in self.replicates]
+        self.flush()
+        self._pending = self._recorder.submit(self._record, g, robots, seasons, frames,
+                                              season.trajectory, world_state, states)
         self._lap("records", clock)
         self.generation = g + 1
         return self._summary(g, season, lengths)
+
+    def _record(self, g: int, robots: list[RobotRecord], seasons: list[SeasonRecord],
+                frames: list[FrameRecord], trajectory: Trajectory | None,
+                world_state: dict, states: list[dict]) -> None:
+        """Write generation g (on the recorder thread, from snapshots of its state)."""
+        self.store.write_generation(g, robots, seasons, frames,
+                                    self._trajectories(g, trajectory),
+                                    pack_checkpoint(world_state, states))
 
     def _lap(self, phase: str, since: float) -> float:
         now = time.perf_counter()
@@ -409,16 +438,12 @@ class Run:
             robot.reconfigure()
         return rows
 
-    def _trajectories(self, g: int, season: SeasonResult) -> list[tuple[int, int, int, bytes]]:
-        t = season.trajectory
+    def _trajectories(self, g: int, t: Trajectory | None) -> list[tuple[int, int, int, bytes]]:
         if t is None:
             return []
         return [(self.ids[k], g, t.every, arrays_to_bytes(pose=t.pose[n], command=t.command[n],
                                                           touching=t.touching[n]))
                 for n, k in enumerate(t.arenas)]
-
-    def _checkpoint(self) -> bytes:
-        return pack_checkpoint(self.world.state(), [rep.state() for rep in self.replicates])
 
     def _summary(self, g: int, season: SeasonResult, lengths: list[float]) -> GenerationSummary:
         alive = np.array([[rep.medium.alive(r.robot_id) for r in rep.robots]
@@ -431,9 +456,14 @@ class Run:
         return GenerationSummary(g, average, best, float(np.mean(lengths)))
 
     def close(self, outcome: str = "finished") -> None:
-        """Close the store, note how this session ended in `run.json`, unlock."""
+        """Finish the pending write, close the store, note how this session ended in
+        `run.json`, unlock. A write that failed raises after all of that is done."""
         try:
-            self.store.close()
-            runfolder.end_session(self.out, self._provenance, outcome, self.generation)
+            try:
+                self.flush()
+            finally:
+                self._recorder.shutdown(wait=True)
+                self.store.close()
+                runfolder.end_session(self.out, self._provenance, outcome, self.generation)
         finally:
             self._lock.release()

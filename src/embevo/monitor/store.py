@@ -238,12 +238,13 @@ class Store(Records):
 
     @classmethod
     def open(cls, path: Path) -> Store:
-        """The store at `path`, for writing (WAL)."""
+        """The store at `path`, for writing (WAL). Its writer may be another thread than
+        its opener (a run records from a recorder thread), one at a time."""
         path = Path(path)
         if not path.is_file():
             raise StoreError(f"{path.parent} holds no run ({path.name} is missing)")
         try:
-            db = sqlite3.connect(path)
+            db = sqlite3.connect(path, check_same_thread=False)
         except sqlite3.DatabaseError as error:
             raise StoreError(f"{path}: not a readable embevo store: {error}") from None
         store = cls(path, db, readonly=False)
