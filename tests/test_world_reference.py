@@ -56,7 +56,7 @@ def test_sensing_gives_the_brute_force_codes_on_a_million_poses(name):
         world = BatchWorld(arena, rules_named("chapter-exp1"), arenas=POSE_BATCH, robots=6,
                            seed=3, sensors=sensors)
         offsets = ray_offsets(sensors.angles, sensors.beam)
-        for _ in range(42):
+        for _ in range(84):
             scatter(world, rng)
             fast = world.read_sensors()
             slow = reference_codes(world.pose, world.clock, world.seeds, world.code_mask,
@@ -67,7 +67,7 @@ def test_sensing_gives_the_brute_force_codes_on_a_million_poses(name):
             assert not len(mismatch), (noise, mismatch[:3], world.pose[tuple(mismatch[0][:1])])
             compared += fast.size
             seen += int((fast != 0).sum())
-    assert compared >= 1_000_000
+    assert compared >= 2 * 1_000_000
     assert seen > compared // 10
 
 
