@@ -11,10 +11,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from embevo.world.arena import Arena
-from embevo.world.geometry import distances_to_segments
+from embevo.world.geometry import cell_of, distances_to_segments
+from embevo.world.kernel_data import Geometry
 
 CLEARANCE_CELL = 0.025
 """Cell side of the field (m): a cell's bound is its centre's distance less 1.8 cm."""
@@ -33,10 +35,8 @@ class ClearanceField:
     lower: np.ndarray
 
     def at(self, x: float, y: float) -> float:
-        """The bound for the cell holding (x, y) (clamped to the grid, as the kernels do)."""
-        ix = min(self.nx - 1, max(0, int(x / self.cell)))
-        iy = min(self.ny - 1, max(0, int(y / self.cell)))
-        return float(self.lower[ix * self.ny + iy])
+        """The bound for the cell holding (x, y), as the kernels read it."""
+        return float(self.lower[cell_of(x, y, self.cell, self.nx, self.ny)])
 
 
 def clearance_field(arena: Arena, cell: float = CLEARANCE_CELL,
@@ -69,3 +69,10 @@ def clearance_field(arena: Arena, cell: float = CLEARANCE_CELL,
     stored = np.where(stored > lower.ravel(), np.nextafter(stored, np.float32(-np.inf)),
                       stored)
     return ClearanceField(cell, nx, ny, np.ascontiguousarray(stored, dtype=np.float32))
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def clearance_at(x: float, y: float, geometry: Geometry) -> float:
+    """The clearance field's bound for the fine cell holding (x, y), in a kernel."""
+    return geometry.clearance[cell_of(x, y, geometry.clear_cell, geometry.clear_nx,
+                                      geometry.clear_ny)]

@@ -7,7 +7,8 @@ import math
 import numba
 import numpy as np
 
-from embevo.world.geometry import closest_on_segment, farther_than
+from embevo.world.clearance import clearance_at
+from embevo.world.geometry import cell_of, closest_on_segment, farther_than
 from embevo.world.kernel_data import Geometry, Scratch
 from embevo.world.neighbours import clear_robots, file_robots, neighbours
 
@@ -19,21 +20,6 @@ SECTOR_WIDTH = 2 * math.pi / SECTORS
 def sector_of(bearing: float) -> int:
     """The bumper sector (0 centred on the heading, counter-clockwise) of a bearing in rad."""
     return int(math.floor(bearing / SECTOR_WIDTH + 0.5)) % SECTORS
-
-
-@numba.njit(cache=True, error_model="numpy")
-def cell_of(x: float, y: float, cell: float, nx: int, ny: int) -> int:
-    ix = min(nx - 1, max(0, int(x / cell)))
-    iy = min(ny - 1, max(0, int(y / cell)))
-    return ix * ny + iy
-
-
-@numba.njit(cache=True, error_model="numpy", inline="always")
-def clearance_at(x: float, y: float, geometry: Geometry) -> float:
-    """The clearance field's bound for the fine cell holding (x, y)."""
-    ix = min(geometry.clear_nx - 1, max(0, int(x / geometry.clear_cell)))
-    iy = min(geometry.clear_ny - 1, max(0, int(y / geometry.clear_cell)))
-    return geometry.clearance[ix * geometry.clear_ny + iy]
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
@@ -68,9 +54,9 @@ def resolve_contacts(pose: np.ndarray, radius: float, geometry: Geometry,
     """Push every robot of one arena out of walls, obstacles and each other, in place.
 
     `scratch.touching[r]` becomes True when robot r touches anything, and
-    `scratch.contact_angle[r]` the
-    world direction from its centre to the deepest contact. Each pass pushes pairs in
-    the order of all pairs (r, q > r), then each robot out of the arena; a pass that
+    `scratch.contact_angle[r]` the world direction from its centre to the deepest
+    contact. Each pass pushes pairs in the order of all pairs (r, q > r), then each
+    robot out of the arena; a pass that
     pushes nothing leaves the next ones nothing to do, so passes stop there. A contact
     within the tolerance but without overlap still gives its direction (depth starts
     below any overlap).

@@ -33,6 +33,15 @@ def segment_distance2(px: float, py: float, ax: float, ay: float, bx: float,
     return (px - cx) * (px - cx) + (py - cy) * (py - cy)
 
 
+@numba.njit(cache=True, error_model="numpy")
+def cell_of(x: float, y: float, cell: float, nx: int, ny: int) -> int:
+    """The index ix * ny + iy of the cell of side `cell` holding (x, y) in an nx x ny grid,
+    clamped to the grid (every grid of the world is laid out so)."""
+    ix = min(nx - 1, max(0, int(x / cell)))
+    iy = min(ny - 1, max(0, int(y / cell)))
+    return ix * ny + iy
+
+
 SQUARED_SLACK = 1e-12
 """Relative slack that keeps a squared-distance test on the safe side of its rounding."""
 

@@ -115,7 +115,6 @@ class Scratch(NamedTuple):
     rescuing: np.ndarray
     driving: np.ndarray
     before: np.ndarray
-    sensed: np.ndarray
     cos_h: np.ndarray
     sin_h: np.ndarray
 
@@ -131,8 +130,8 @@ def new_scratch(arenas: int, robots: int, geometry: Geometry, senses: Senses) ->
         np.zeros((arenas, rays)), np.zeros((arenas, rays)), np.zeros(shape), np.zeros(shape),
         np.zeros(shape, dtype=np.bool_), np.zeros(shape), np.zeros(shape),
         np.zeros(shape, dtype=np.int64), np.zeros(shape, dtype=np.bool_),
-        np.zeros(shape, dtype=np.bool_), np.zeros((arenas, robots, 2)),
-        np.zeros(shape, dtype=np.bool_), np.zeros(shape), np.zeros(shape))
+        np.zeros(shape, dtype=np.bool_), np.zeros((arenas, robots, 2)), np.zeros(shape),
+        np.zeros(shape))
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
@@ -142,8 +141,8 @@ def scratch_row(scratch: Scratch, b: int) -> Scratch:
                    scratch.free[b], scratch.dirs_x[b], scratch.dirs_y[b], scratch.depth[b],
                    scratch.contact_angle[b], scratch.touching[b], scratch.left[b],
                    scratch.right[b], scratch.command[b], scratch.rescuing[b],
-                   scratch.driving[b], scratch.before[b], scratch.sensed[b],
-                   scratch.cos_h[b], scratch.sin_h[b])
+                   scratch.driving[b], scratch.before[b], scratch.cos_h[b],
+                   scratch.sin_h[b])
 
 
 def kernel(*, parallel: bool = False):

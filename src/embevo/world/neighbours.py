@@ -14,24 +14,17 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from embevo.world.geometry import cell_of
 from embevo.world.kernel_data import Geometry, Scratch
-
-
-@numba.njit(cache=True, error_model="numpy")
-def robot_cell_of(x: float, y: float, geometry: Geometry):
-    """The robot-grid cell (ix, iy) holding (x, y), clamped to the grid."""
-    ix = min(geometry.robot_nx - 1, max(0, int(x / geometry.robot_cell)))
-    iy = min(geometry.robot_ny - 1, max(0, int(y / geometry.robot_cell)))
-    return ix, iy
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
 def file_robots(pose: np.ndarray, geometry: Geometry, scratch: Scratch) -> None:
     """File every robot of one arena (pose (R, 3)) into its cell."""
-    head, next_, home, ny = scratch.head, scratch.next, scratch.home, geometry.robot_ny
+    head, next_, home = scratch.head, scratch.next, scratch.home
+    cell, nx, ny = geometry.robot_cell, geometry.robot_nx, geometry.robot_ny
     for r in range(pose.shape[0]):
-        ix, iy = robot_cell_of(pose[r, 0], pose[r, 1], geometry)
-        c = ix * ny + iy
+        c = cell_of(pose[r, 0], pose[r, 1], cell, nx, ny)
         home[r] = c
         next_[r] = head[c]
         head[c] = r

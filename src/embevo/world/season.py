@@ -59,7 +59,7 @@ def _arena_season(b: int, steps: int, population: Population, geometry: Geometry
     left, right, command, rescuing = work.left, work.right, work.command, work.rescuing
     driving, touching, contact_angle, before = work.driving, work.touching, \
         work.contact_angle, work.before
-    sensed, cos_h, sin_h = work.sensed, work.cos_h, work.sin_h
+    cos_h, sin_h = work.cos_h, work.sin_h
     slot, every = recorder.slot[b], recorder.every
     rec_pose, rec_command, rec_code, rec_touching = recorder.pose, recorder.command, \
         recorder.code, recorder.touching
@@ -70,7 +70,7 @@ def _arena_season(b: int, steps: int, population: Population, geometry: Geometry
             st = status[b, r]
             rescuing[r] = st[DRIVE_LEFT] > 0 or st[TURN_LEFT] > 0
             driving[r] = st[DRIVE_LEFT] > 0
-            sensed[r] = False
+            cos_h[r], sin_h[r] = math.cos(arena_pose[r, 2]), math.sin(arena_pose[r, 2])
             if rescuing[r]:
                 command[r] = RESCUE
                 v = speeds[b, r, RESCUE_SPEED]
@@ -85,10 +85,8 @@ def _arena_season(b: int, steps: int, population: Population, geometry: Geometry
                 command[r] = st[HOLD_COMMAND]
                 st[HOLD_LEFT] -= 1
             else:
-                cos_h[r], sin_h[r] = math.cos(arena_pose[r, 2]), math.sin(arena_pose[r, 2])
                 code = sensor_code(arena_pose, r, radius, geometry, senses, work, key,
                                    cos_h[r], sin_h[r]) & code_mask[b, r]
-                sensed[r] = True
                 st[CODE] = code
                 c = tables[b, r, code]
                 if c == UNSEEN:
@@ -102,12 +100,9 @@ def _arena_season(b: int, steps: int, population: Population, geometry: Geometry
         clear_robots(robots, work)
         for r in range(robots):
             before[r, 0], before[r, 1] = arena_pose[r, 0], arena_pose[r, 1]
-            heading = arena_pose[r, 2]
-            if not sensed[r]:
-                cos_h[r], sin_h[r] = math.cos(heading), math.sin(heading)
             arena_pose[r, 0], arena_pose[r, 1], arena_pose[r, 2] = integrate_facing(
-                arena_pose[r, 0], arena_pose[r, 1], heading, cos_h[r], sin_h[r], left[r],
-                right[r], wheel_base, dt)
+                arena_pose[r, 0], arena_pose[r, 1], arena_pose[r, 2], cos_h[r], sin_h[r],
+                left[r], right[r], wheel_base, dt)
         resolve_contacts(arena_pose, radius, geometry, work)
         for r in range(robots):
             st = status[b, r]

@@ -15,9 +15,10 @@ import math
 import numba
 import numpy as np
 
-from embevo.world.contacts import cell_of, clearance_at
+from embevo.world.clearance import clearance_at
 from embevo.world.geometry import (
     SQUARED_SLACK,
+    cell_of,
     farther_than,
     ray_disc,
     ray_segment,
@@ -47,21 +48,13 @@ def ray_offsets(angles: np.ndarray, beam: np.ndarray) -> np.ndarray:
 
 
 @numba.njit(cache=True, error_model="numpy", _nrt=False)
-def aim_rays(c: float, s: float, offsets: np.ndarray, dirs_x: np.ndarray,
-             dirs_y: np.ndarray) -> None:
-    """Every ray's world direction: its offset (`ray_offsets`) turned by the heading
-    (c, s: the heading's cosine and sine)."""
+def _aim(c: float, s: float, offsets: np.ndarray, dirs_x: np.ndarray, dirs_y: np.ndarray,
+         free: np.ndarray) -> None:
+    """Point every ray of every beam, its offset (`ray_offsets`) turned by the heading
+    (c, s: the heading's cosine and sine), and clear its free distance."""
     for k in range(offsets.shape[0]):
         dirs_x[k] = c * offsets[k, 0] - s * offsets[k, 1]
         dirs_y[k] = s * offsets[k, 0] + c * offsets[k, 1]
-
-
-@numba.njit(cache=True, error_model="numpy", _nrt=False)
-def _aim(c: float, s: float, offsets: np.ndarray, dirs_x: np.ndarray, dirs_y: np.ndarray,
-         free: np.ndarray) -> None:
-    """Point every ray of every beam and clear its free distance."""
-    aim_rays(c, s, offsets, dirs_x, dirs_y)
-    for k in range(free.shape[0]):
         free[k] = math.inf
 
 
