@@ -35,11 +35,15 @@ def new_figure(width: float, height: float, dpi: int = 100) -> Figure:
 
 
 def save(figure: Figure, out: Path, stem: str) -> list[Path]:
-    """`stem`.png and `stem`.svg in `out`."""
+    """`stem`.png and `stem`.svg in `out`, both cropped to the same tight box, which is
+    worked out once (matplotlib's `bbox_inches="tight"` would draw each file twice)."""
     out.mkdir(parents=True, exist_ok=True)
     paths = [out / f"{stem}.png", out / f"{stem}.svg"]
+    figure.set_dpi(120)
+    renderer = figure.canvas.get_renderer()
+    tight = figure.get_tightbbox(renderer).padded(0.1)
     for path in paths:
-        figure.savefig(path, dpi=120, bbox_inches="tight")
+        figure.savefig(path, dpi=120, bbox_inches=tight)
     return paths
 
 
