@@ -39,6 +39,8 @@ from embevo.experiment.config import (
     preset_files,
 )
 from embevo.experiment.runner import GenerationSummary, Run, RunError
+from embevo.monitor.dashboard import HOST as DASHBOARD_HOST
+from embevo.monitor.dashboard import PORT as DASHBOARD_PORT
 from embevo.monitor.store import STORE_NAME, Store, StoreError
 from embevo.world.arena import ArenaError, arena_files, load_arena
 
@@ -161,6 +163,42 @@ def carry_out(run: Run) -> None:
     typer.echo(f"figures: {', '.join(str(p) for p in figures if p.suffix == '.png')}")
 
 
+def open_dashboard(folder: Path, host: str, port: int, active: Run | None = None):
+    """The dashboard on `folder`, serving from a thread; a port in use is a one-line error
+    (and a run already started is closed first, keeping its folder as it is)."""
+    from embevo.monitor.dashboard.app import DashboardError
+    from embevo.monitor.dashboard.serving import Dashboard, ServeError
+
+    try:
+        return Dashboard(folder, host, port).start()
+    except (DashboardError, ServeError) as error:
+        if active is not None:
+            active.close("interrupted")
+        fail(str(error))
+
+
+@app.command("dashboard")
+def dashboard_command(
+    folder: Annotated[Path, typer.Argument(help="The folder of a run or of a sweep.")]
+    = Path("results/exp3"),
+    port: Annotated[int, typer.Option(help="The port to serve on (0: any free one).",
+                                      min=0, max=65535)] = DASHBOARD_PORT,
+    host: Annotated[str, typer.Option(help="The address to serve on; loopback unless "
+                                      "told otherwise.")] = DASHBOARD_HOST,
+) -> None:
+    """Show a run (arena, fitness, behaviour, mating seasons, robots) or a sweep in the
+    browser, read-only; a run in progress grows on the page as it records. Ctrl-C stops."""
+    from embevo.monitor.dashboard.app import DashboardError
+    from embevo.monitor.dashboard.serving import Dashboard, ServeError
+
+    try:
+        server = Dashboard(folder, host, port)
+    except (DashboardError, ServeError) as error:
+        fail(str(error))
+    log(f"dashboard: {server.url} (Ctrl-C stops it)")
+    server.serve()
+
+
 def draw_figures(store: Store, folder: Path) -> list[Path]:
     from embevo.monitor.plots import experiment_figures
 
@@ -178,6 +216,13 @@ def run(
     out: Annotated[str | None, typer.Option(help="Output folder [default: results/NAME].")]
     = None,
     force: Annotated[bool, typer.Option(help="Overwrite a run already in the folder.")] = False,
+    dashboard: Annotated[bool, typer.Option(
+        help="Serve the web dashboard on the run while it runs, and after it until Ctrl-C.")]
+    = False,
+    port: Annotated[int, typer.Option(help="The dashboard's port (with --dashboard).",
+                                      min=0, max=65535)] = DASHBOARD_PORT,
+    host: Annotated[str, typer.Option(help="The dashboard's address (with --dashboard); "
+                                      "loopback unless told otherwise.")] = DASHBOARD_HOST,
 ) -> None:
     """Run an experiment: records in OUT/records.sqlite, figures in OUT/figures, the
     resolved config in OUT/config.toml and provenance in OUT/run.json."""
@@ -197,7 +242,18 @@ def run(
     log(f"seed: {config.experiment.seed}")
     log(f"replicates: {config.experiment.replicates}")
     log(f"output: {target}")
+    if not dashboard:
+        carry_out(active)
+        return
+    server = open_dashboard(target, host, port, active)
+    log(f"dashboard: {server.url}")
     carry_out(active)
+    log(f"dashboard: {server.url} shows the finished run; Ctrl-C stops it")
+    try:
+        while True:
+            time.sleep(3600)
+    except KeyboardInterrupt:
+        server.stop()
 
 
 @app.command()

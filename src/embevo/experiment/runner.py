@@ -129,12 +129,17 @@ def initial_chromosomes(config: Config, layout: ChromosomeLayout, spec: NetworkS
     return chromosomes
 
 
+def replicate_connectivity(config: Config, b: int) -> np.ndarray:
+    """Replicate b's connectivity matrix: fixed for the run, shared by its robots."""
+    return connectivity_matrix(network_spec(config), generator(child(config.experiment.seed, b), 0))
+
+
 def new_replicate(config: Config, b: int) -> Replicate:
     """Replicate b as it starts: connectivity, robots, radio, monitor."""
     seed = child(config.experiment.seed, b)
     spec = network_spec(config)
     layout = ChromosomeLayout(spec.total_bits)
-    connectivity = connectivity_matrix(spec, generator(seed, 0))
+    connectivity = replicate_connectivity(config, b)
     rules = mating_rules(config, seed, layout)
     r = config.radio
     medium = SimMedium(MediumConfig(channel=rules.channel, loss=r.loss,
@@ -442,7 +447,8 @@ class Run:
         if t is None:
             return []
         return [(self.ids[k], g, t.every, arrays_to_bytes(pose=t.pose[n], command=t.command[n],
-                                                          touching=t.touching[n]))
+                                                          touching=t.touching[n],
+                                                          code=t.code[n]))
                 for n, k in enumerate(t.arenas)]
 
     def _summary(self, g: int, season: SeasonResult, lengths: list[float]) -> GenerationSummary:

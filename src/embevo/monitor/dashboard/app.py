@@ -1,0 +1,185 @@
+"""The dashboard's web app: the page, its static files and a read-only JSON API.
+
+The app serves exactly three things: `/` (the page), `/static/...` (files of the package's
+`static` folder, and only those: any path that leaves it is 404) and `/api/...`. Every
+request opens the folder's store read-only (SQLite `mode=ro`), so the app can never write
+a record, and a run in progress is seen as it grows. `/api/live` is a websocket that
+pushes each generation as the run records it.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+from starlette.applications import Starlette
+from starlette.datastructures import MutableHeaders
+from starlette.middleware import Middleware
+from starlette.requests import Request
+from starlette.responses import FileResponse, JSONResponse, Response
+from starlette.routing import Mount, Route, WebSocketRoute
+from starlette.staticfiles import StaticFiles
+from starlette.types import ASGIApp, Message, Receive, Scope, Send
+from starlette.websockets import WebSocket, WebSocketDisconnect
+
+from embevo.monitor.dashboard import views
+from embevo.monitor.store import STORE_NAME, Records, Store, StoreError
+from embevo.monitor.sweep_store import SWEEP_STORE_NAME, SweepStore
+
+STATIC = Path(__file__).resolve().parent / "static"
+POLL_SECONDS = 0.25
+"""How often the live socket looks for a newly recorded generation."""
+SECURITY_HEADERS = {
+    "Content-Security-Policy": "default-src 'self'; style-src 'self' 'unsafe-inline'; "
+                               "img-src 'self' data:; connect-src 'self'",
+    "X-Content-Type-Options": "nosniff",
+    "Referrer-Policy": "no-referrer",
+}
+"""The page may load only what this app serves: nothing from anywhere else."""
+
+
+class DashboardError(ValueError):
+    """A folder the dashboard cannot show; the message is one line."""
+
+
+def folder_kind(folder: Path) -> str:
+    """"run" or "sweep", by the store the folder holds."""
+    if (folder / STORE_NAME).is_file():
+        return "run"
+    if (folder / SWEEP_STORE_NAME).is_file():
+        return "sweep"
+    raise DashboardError(f"{folder} holds no run ({STORE_NAME}) and no sweep "
+                         f"({SWEEP_STORE_NAME})")
+
+
+def store_opener(folder: Path) -> Callable[[], Records]:
+    """A function that opens the folder's store read-only, checked once here so that a
+    folder that is not a run fails before the server starts."""
+    kind = folder_kind(folder)
+    opener = (lambda: Store.open_readonly(folder / STORE_NAME)) if kind == "run" else (
+        lambda: SweepStore.open_readonly(folder / SWEEP_STORE_NAME))
+    try:
+        opener().close()
+    except StoreError as error:
+        raise DashboardError(str(error)) from None
+    return opener
+
+
+def create_app(folder: Path) -> Starlette:
+    """The app for the run or sweep in `folder` (a `DashboardError` if it holds neither)."""
+    folder = Path(folder)
+    open_store = store_opener(folder)
+    kind = folder_kind(folder)
+
+    @contextlib.contextmanager
+    def reading() -> Iterator[Records]:
+        store = open_store()
+        try:
+            yield store
+        finally:
+            store.close()
+
+    def within(read: Callable[..., dict | None], *args: int) -> dict | None:
+        """`read(store, *args)` on a store opened for this call alone (in the worker
+        thread that reads it: a SQLite connection stays in its thread)."""
+        with reading() as store:
+            return read(store, *args)
+
+    def news(store: Records, replicate: int, sent: int) -> dict | None:
+        done = views.generations_done(store, replicate)
+        return views.generations(store, replicate, sent, done) if done > sent else None
+
+    def answer(read: Callable[..., dict], *names: str) -> Callable:
+        async def endpoint(request: Request) -> Response:
+            try:
+                args = [integer(request, name) for name in names]
+            except ValueError as error:
+                return JSONResponse({"error": str(error)}, status_code=400)
+            try:
+                body = await asyncio.to_thread(within, read, *args)
+            except views.NotFound as error:
+                return JSONResponse({"error": str(error)}, status_code=404)
+            except StoreError as error:
+                return JSONResponse({"error": str(error)}, status_code=500)
+            return JSONResponse(body)
+        return endpoint
+
+    async def page(request: Request) -> Response:
+        return FileResponse(STATIC / "index.html")
+
+    async def live(socket: WebSocket) -> None:
+        await socket.accept()
+        try:
+            replicate = int(socket.query_params.get("replicate", 0))
+            sent = int(socket.query_params.get("after", 0))
+        except ValueError:
+            await socket.close(code=1003)
+            return
+        try:
+            while True:
+                page = await asyncio.to_thread(within, news, replicate, sent)
+                if page is not None:
+                    await socket.send_json(page)
+                    sent = page["stop"]
+                await asyncio.sleep(POLL_SECONDS)
+        except (WebSocketDisconnect, views.NotFound, StoreError):
+            return
+
+    if kind == "run":
+        api = [Route("/api/summary", answer(views.run_summary)),
+               Route("/api/generations", answer(_generations, "replicate", "start", "stop")),
+               Route("/api/season", answer(views.season, "replicate", "generation")),
+               Route("/api/mating", answer(views.mating, "replicate", "generation")),
+               Route("/api/robot", answer(views.robot, "replicate", "generation", "robot")),
+               WebSocketRoute("/api/live", live)]
+    else:
+        api = [Route("/api/summary", answer(views.sweep_summary))]
+    app = Starlette(routes=[Route("/", page), *api,
+                            Mount("/static", StaticFiles(directory=STATIC), name="static")],
+                    middleware=[Middleware(SecurityHeaders)])
+    app.state.open_store = open_store
+    return app
+
+
+class SecurityHeaders:
+    """ASGI middleware: SECURITY_HEADERS on every HTTP response."""
+
+    def __init__(self, app: ASGIApp) -> None:
+        self.app = app
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+
+        async def sending(message: Message) -> None:
+            if message["type"] == "http.response.start":
+                MutableHeaders(scope=message).update(SECURITY_HEADERS)
+            await send(message)
+
+        await self.app(scope, receive, sending)
+
+
+def _generations(store: Store, replicate: int, start: int, stop: int) -> dict:
+    return views.generations(store, replicate, start, None if stop < 0 else stop)
+
+
+DEFAULTS = {"replicate": 0, "start": 0, "stop": -1}
+
+
+def integer(request: Request, name: str) -> int:
+    """Query parameter `name` as a whole number (a ValueError naming it otherwise)."""
+    raw = request.query_params.get(name)
+    if raw is None:
+        if name in DEFAULTS:
+            return DEFAULTS[name]
+        raise ValueError(f"{name} is missing (a whole number)")
+    try:
+        value = int(raw)
+    except ValueError:
+        raise ValueError(f"{name} must be a whole number, got {raw!r}") from None
+    if value < 0 and name != "stop":
+        raise ValueError(f"{name} must be 0 or more, got {value}")
+    return value

@@ -1,0 +1,240 @@
+"""What the dashboard shows, as plain JSON-ready tables read from a store.
+
+Each function answers one of the page's questions (the run, a page of generations, a
+recorded working season, a mating season as the monitor heard it, one robot's chromosome,
+a sweep's grid points) from a store opened read-only. Nothing here knows of HTTP; every
+answer is bounded in size (pages of generations, down-sampled seasons), so a
+300-generation, 30-replicate run stays light in the browser.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import numpy as np
+
+from embevo.commands import Command
+from embevo.experiment.config import parse_config
+from embevo.experiment.runner import network_spec, replicate_connectivity
+from embevo.fitness import COMMAND_NAMES
+from embevo.genome import ChromosomeLayout, decode, network_genes
+from embevo.monitor.plots import caption, stored_arena
+from embevo.monitor.stats import rules_maximum
+from embevo.monitor.store import COMMAND_COLUMNS, Store
+from embevo.monitor.sweep_store import SweepStore
+from embevo.radio.frames import Channel
+from embevo.ramnet import compile_tables
+from embevo.world.arena import box_corners
+from embevo.world.body import Body, SensorModel
+
+PAGE = 500
+"""Most generations one answer holds; the page asks for the next page while it has more."""
+MAX_SAMPLES = 1200
+"""Most samples of a recorded working season one answer holds (every 50 ms of a 60 s one)."""
+
+
+class NotFound(LookupError):
+    """What was asked for is not in the records; the message says what is."""
+
+
+def finite(value: float) -> float | None:
+    """`value`, or None (JSON null) where it is NaN: a dead robot has no score."""
+    return None if value is None or not math.isfinite(value) else float(value)
+
+
+def column(values: np.ndarray, digits: int = 3) -> list:
+    return [finite(round(float(v), digits)) for v in values]
+
+
+def arena_shape(store: Store) -> dict:
+    """The arena to scale: size, wall segments, box corners, cylinders (m)."""
+    arena = stored_arena(store)
+    layout = arena.layout
+    return {"width": arena.width, "height": arena.height,
+            "walls": [[*w.start, *w.end] for w in layout.walls],
+            "boxes": [[list(map(float, c)) for c in box_corners(b)] for b in layout.boxes],
+            "cylinders": [[float(x), float(y), float(r)] for x, y, r in arena.discs]}
+
+
+def run_summary(store: Store) -> dict:
+    """What the page needs first: the run's settings, arena, robots and extent."""
+    config = store.config_data()
+    world = config["world"]
+    sensors = SensorModel(range_setting=world["range"])
+    generations = store.query("SELECT max(generation) + 1 FROM robots")[0][0] or 0
+    return {"kind": "run", "name": config["experiment"]["name"], "caption": caption(config),
+            "generations_planned": config["experiment"]["generations"],
+            "generations_done": int(generations), "replicates": store.replicates(),
+            "robots": config["population"]["robots"],
+            "selection": config["evolution"]["selection"],
+            "maximum": rules_maximum(config),
+            "season_seconds": config["season"]["seconds"], "step": config["season"]["step"],
+            "recorded_replicates": sorted({r for (r,) in store.query(
+                "SELECT DISTINCT replicate FROM trajectories")}),
+            "arena": arena_shape(store),
+            "body": {"radius": Body().radius},
+            "sensors": {"angles": [float(a) for a in sensors.angles],
+                        "range": sensors.range},
+            "commands": list(COMMAND_NAMES)}
+
+
+def _page(start: int, stop: int | None, total: int) -> tuple[int, int]:
+    if start < 0 or (stop is not None and stop < start):
+        raise NotFound(f"no generations {start}..{stop}")
+    return start, max(start, min(total if stop is None else stop, start + PAGE, total))
+
+
+def generations_done(store: Store, replicate: int) -> int:
+    """How many generations of one replicate are recorded (0 before the first)."""
+    return int(store.query("SELECT max(generation) + 1 FROM robots WHERE replicate = ?",
+                           (replicate,))[0][0] or 0)
+
+
+def generations(store: Store, replicate: int, start: int = 0, stop: int | None = None) -> dict:
+    """Generations [start, stop) of one replicate (at most PAGE): each robot's fitness,
+    the population's average and best, what the robots did (metres and collisions a
+    minute, population means) and the mating season's roles and partners."""
+    if replicate not in store.replicates():
+        raise NotFound(f"no replicate {replicate}; recorded: {store.replicates()}")
+    config = store.config_data()
+    robots = config["population"]["robots"]
+    minutes = float(config["season"]["seconds"]) / 60.0
+    total = generations_done(store, replicate)
+    start, stop = _page(start, stop, total)
+    rows = store.query(
+        "SELECT generation, robot, role, partner, fitness, collisions, distance FROM robots "
+        "WHERE replicate = ? AND generation >= ? AND generation < ? ORDER BY generation, robot",
+        (replicate, start, stop))
+    n = stop - start
+    fitness, distance, collisions = (np.full((n, robots), np.nan) for _ in range(3))
+    roles = [["dead"] * robots for _ in range(n)]
+    partners: list[list[int | None]] = [[None] * robots for _ in range(n)]
+    for g, robot, role, partner, fit, coll, dist in rows:
+        i, r = g - start, robot - 1
+        roles[i][r], partners[i][r] = role, partner
+        if role != "dead":
+            fitness[i, r], distance[i, r], collisions[i, r] = fit, dist, coll
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        average, best = np.nanmean(fitness, axis=1), np.nanmax(fitness, axis=1)
+        moved = np.nanmean(distance, axis=1) / minutes
+        hit = np.nanmean(collisions, axis=1) / minutes
+    return {"replicate": replicate, "start": start, "stop": stop, "total": int(total),
+            "generations": list(range(start, stop)),
+            "fitness": [column(fitness[:, r], 1) for r in range(robots)],
+            "average": column(average, 2), "best": column(best, 1),
+            "distance_per_minute": column(moved), "collisions_per_minute": column(hit),
+            "roles": roles, "partners": partners}
+
+
+def season(store: Store, replicate: int, generation: int) -> dict:
+    """One recorded working season, down-sampled to at most MAX_SAMPLES: per sample and
+    robot the pose (x, y, heading), the command (RESCUE last), the 16-bit sensor code
+    (two lines per sensor; null for records made before it was kept) and whether the
+    bumper touches something."""
+    recorded = store.trajectory(replicate, generation)
+    if recorded is None:
+        raise NotFound(f"no working season recorded for replicate {replicate}, generation "
+                       f"{generation + 1} (record.trajectory_replicates chooses which)")
+    every, arrays = recorded
+    stride = max(1, math.ceil(len(arrays["pose"]) / MAX_SAMPLES))
+    pose = np.round(arrays["pose"][::stride].astype(np.float64), 4)
+    code = arrays.get("code")
+    step = float(store.config_data()["season"]["step"])
+    return {"replicate": replicate, "generation": generation,
+            "interval": every * stride * step, "samples": len(pose),
+            "pose": pose.tolist(), "command": arrays["command"][::stride].tolist(),
+            "touching": arrays["touching"][::stride].astype(int).tolist(),
+            "code": None if code is None else code[::stride].tolist()}
+
+
+def mating(store: Store, replicate: int, generation: int) -> dict:
+    """One mating season as the monitor heard it: every frame with its airtime and its
+    time from the season's first frame (`opened`, on the radio's clock), the medium's counts of what was sent, collided, lost and damaged, and who mated with
+    whom."""
+    rows = store.query("SELECT time, source, kind, damaged, length(data) FROM frames "
+                       "WHERE replicate = ? AND generation = ? ORDER BY idx",
+                       (replicate, generation))
+    counts = store.query("SELECT mating_seconds, frames_sent, frames_collided, frames_lost, "
+                         "frames_damaged FROM seasons WHERE replicate = ? AND generation = ?",
+                         (replicate, generation))
+    if not counts:
+        raise NotFound(f"no mating season recorded for replicate {replicate}, generation "
+                       f"{generation + 1}")
+    config = store.config_data()
+    radio = Channel(bit_rate=float(config["radio"]["bit_rate"]))
+    seconds, sent, collided, lost, damaged = counts[0]
+    opened = rows[0][0] if rows else 0.0
+    pairs = store.query("SELECT robot, role, partner, fitness FROM robots WHERE replicate = ? "
+                        "AND generation = ? ORDER BY robot", (replicate, generation))
+    return {"replicate": replicate, "generation": generation, "seconds": seconds,
+            "sent": sent, "collided": collided, "lost": lost, "damaged": damaged,
+            "opened": opened,
+            "frames": [{"time": t - opened, "source": s, "kind": k, "damaged": bool(d), "bytes": n,
+                        "airtime": radio.airtime(int(n))} for t, s, k, d, n in rows],
+            "pairs": [{"robot": r, "role": role, "partner": p, "fitness": f}
+                      for r, role, p, f in pairs]}
+
+
+def robot(store: Store, replicate: int, generation: int, number: int) -> dict:
+    """One robot's chromosome in one generation (the one its working season ran), what it
+    configures (enabled sensors, speed levels) and its command table in brief: the share
+    of the 2^16 sensor codes for which the network picks each command."""
+    rows = store.query("SELECT chromosome, role, partner, fitness, distance, collisions, "
+                       f"{', '.join(COMMAND_COLUMNS)} FROM robots WHERE replicate = ? "
+                       "AND generation = ? AND robot = ?", (replicate, generation, number))
+    if not rows:
+        raise NotFound(f"no robot {number} in replicate {replicate}, generation "
+                       f"{generation + 1}")
+    chromosome, role, partner, fitness, distance, collisions, *steps = rows[0]
+    config = parse_config(store.config_data(), f"{store.path} (the stored config)")
+    spec = network_spec(config)
+    layout = ChromosomeLayout(spec.total_bits)
+    bits = np.frombuffer(bytes(chromosome), dtype=np.uint8)
+    if len(bits) != layout.length:
+        raise NotFound(f"robot {number}'s chromosome in generation {generation + 1} has "
+                       f"{len(bits)} bits, not {layout.length}: damaged records")
+    phenotype = decode(bits, speeds_evolved="speeds" in config.evolution.regions)
+    table = compile_tables(spec, replicate_connectivity(config, replicate),
+                           network_genes(bits, layout))
+    shares = np.bincount(table, minlength=len(Command)) / len(table)
+    periods = max(1, sum(steps))
+    return {"replicate": replicate, "generation": generation, "robot": number,
+            "role": role, "partner": partner, "fitness": fitness, "distance": distance,
+            "collisions": collisions,
+            "chromosome": "".join(map(str, bits.tolist())),
+            "regions": {name: [layout.region(name).start, layout.region(name).stop]
+                        for name in ("sensors", "speeds", "network")},
+            "enabled": list(phenotype.enabled), "levels": list(phenotype.levels),
+            "velocities": list(phenotype.velocities),
+            "table": {c.name: float(shares[c]) for c in Command},
+            "used": {name: s / periods for name, s in zip(COMMAND_NAMES, steps, strict=True)}}
+
+
+def sweep_summary(store: SweepStore) -> dict:
+    """A sweep: per grid point, over its replicates, the median and interquartile band of
+    the population's average fitness per generation."""
+    points = []
+    for point in store.points():
+        view = store.view(point.point)
+        curves = []
+        for b in view.replicates():
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)
+                curves.append(np.nanmean(view.fitness(b), axis=1))
+        if not curves:
+            points.append({"point": point.point, "label": point.label, "replicates": 0,
+                           "median": [], "low": [], "high": []})
+            continue
+        length = min(len(c) for c in curves)
+        stack = np.array([c[:length] for c in curves])
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            low, median, high = np.nanpercentile(stack, [25, 50, 75], axis=0)
+        points.append({"point": point.point, "label": point.label,
+                       "replicates": len(curves), "median": column(median, 2),
+                       "low": column(low, 2), "high": column(high, 2)})
+    spec = store.meta().get("spec")
+    name = spec.get("sweep", {}).get("name") if isinstance(spec, dict) else None
+    return {"kind": "sweep", "name": str(name or store.path.parent.name), "points": points}
