@@ -1,12 +1,17 @@
 # embevo: two commands on a fresh machine.
 #   make run   -> virtual environment, install, Experiment 3 with its defaults
-#   make test  -> virtual environment, install with test extras, ruff, pytest
+#   make test  -> virtual environment, install with test extras, Debian's chromium if
+#                 missing (apt), ruff, pytest
 PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: run test lint bench clean
+SUDO   := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
+SYSTEM := chromium
+# Debian packages the tests drive: Chromium for the dashboard's browser tests
+
+.PHONY: run test lint bench clean system
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -19,7 +24,12 @@ $(STAMP): $(BIN)/python pyproject.toml
 run: $(STAMP)
 	$(BIN)/embevo run exp3 --out results/exp3 --force
 
-test: $(STAMP)
+system:
+	@missing=""; for p in $(SYSTEM); do command -v $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \
+	if [ -n "$$missing" ]; then echo "installing$$missing with apt"; \
+	  $(SUDO) apt-get update -qq && $(SUDO) apt-get install -y -qq $$missing >/dev/null; fi
+
+test: $(STAMP) system
 	$(BIN)/ruff check src tests benchmarks studies
 	$(BIN)/python -m pytest -q
 

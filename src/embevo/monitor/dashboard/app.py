@@ -124,8 +124,8 @@ def create_app(folder: Path) -> Starlette:
                     await socket.send_json(page)
                     sent = page["stop"]
                 await asyncio.sleep(POLL_SECONDS)
-        except (WebSocketDisconnect, views.NotFound, StoreError):
-            return
+        except (WebSocketDisconnect, OSError, RuntimeError, views.NotFound, StoreError):
+            return  # the page went away (or the server is stopping): nothing to keep
 
     if kind == "run":
         api = [Route("/api/summary", answer(views.run_summary)),
@@ -139,7 +139,7 @@ def create_app(folder: Path) -> Starlette:
     app = Starlette(routes=[Route("/", page), *api,
                             Mount("/static", StaticFiles(directory=STATIC), name="static")],
                     middleware=[Middleware(SecurityHeaders)])
-    app.state.open_store = open_store
+    app.state.open_store, app.state.folder = open_store, folder
     return app
 
 

@@ -151,8 +151,8 @@ def season(store: Store, replicate: int, generation: int) -> dict:
 
 def mating(store: Store, replicate: int, generation: int) -> dict:
     """One mating season as the monitor heard it: every frame with its airtime and its
-    time from the season's first frame (`opened`, on the radio's clock), the medium's counts of what was sent, collided, lost and damaged, and who mated with
-    whom."""
+    time from the season's first frame (`opened`, on the radio's clock), the medium's
+    counts of what was sent, collided, lost and damaged, and who mated with whom."""
     rows = store.query("SELECT time, source, kind, damaged, length(data) FROM frames "
                        "WHERE replicate = ? AND generation = ? ORDER BY idx",
                        (replicate, generation))

@@ -162,6 +162,7 @@ function drawArena() {
 
 function drawSample() {
   const season = state.season;
+  $("arena").classList.toggle("unrecorded", !season);
   if (!season) return;
   const k = Math.min(state.sample, season.samples - 1);
   const radius = state.summary.body.radius;
@@ -474,6 +475,7 @@ async function showRun(summary) {
 }
 
 async function openReplicate() {
+  document.body.dataset.ready = "loading";
   setPlaying(false);
   await loadGenerations();
   if (state.charts.fitness) { state.charts.fitness.destroy(); state.charts.behaviour.destroy(); }

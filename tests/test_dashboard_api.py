@@ -1,0 +1,232 @@
+"""The dashboard's server: its answers are the records', it serves nothing but its own
+files and API, it listens on loopback by default, and it can never write a record."""
+
+from __future__ import annotations
+
+import json
+import sqlite3
+import time
+
+import numpy as np
+import pytest
+from websockets.sync.client import connect
+
+from embevo.experiment.config import parse_config
+from embevo.experiment.runner import network_spec, replicate_connectivity
+from embevo.genome import ChromosomeLayout, enabled_sensors, network_genes
+from embevo.monitor.dashboard import HOST, PORT, views
+from embevo.monitor.dashboard.app import DashboardError, create_app
+from embevo.monitor.dashboard.serving import Dashboard, ServeError
+from embevo.monitor.store import STORE_NAME, Store
+from embevo.ramnet import compile_tables
+from embevo.world.arena import load_arena
+from tests.clikit import embevo, snapshot
+from tests.dashboardkit import get, get_json, paced_run, recorded_run, serving
+
+GENERATIONS = 6
+
+
+@pytest.fixture(scope="module")
+def run_folder(tmp_path_factory):
+    return recorded_run(tmp_path_factory.mktemp("dashboard") / "run", GENERATIONS, replicates=2)
+
+
+@pytest.fixture(scope="module")
+def server(run_folder):
+    with serving(run_folder) as server:
+        yield server
+
+
+def test_the_generations_are_the_records(server, run_folder):
+    store = Store.open_readonly(run_folder / STORE_NAME)
+    try:
+        for b in (0, 1):
+            page = get_json(server, f"/api/generations?replicate={b}")
+            fitness = store.fitness(b)
+            assert page["total"] == GENERATIONS and page["generations"] == list(range(6))
+            assert np.array_equal(np.array(page["fitness"], dtype=float).T, fitness)
+            assert page["average"] == pytest.approx(np.round(fitness.mean(axis=1), 2).tolist())
+            assert page["best"] == fitness.max(axis=1).tolist()
+            roles = store.query("SELECT role, partner FROM robots WHERE replicate = ? "
+                                "ORDER BY generation, robot", (b,))
+            assert [(r, p) for g in range(6) for r, p in zip(page["roles"][g],
+                                                             page["partners"][g],
+                                                             strict=True)] == roles
+            minutes = store.config_data()["season"]["seconds"] / 60
+            assert page["distance_per_minute"] == pytest.approx(
+                store.per_robot(b, "distance").mean(axis=1) / minutes, abs=1e-3)
+    finally:
+        store.close()
+
+
+def test_generations_come_in_pages_that_add_up_to_the_whole(server, monkeypatch):
+    whole = get_json(server, "/api/generations?replicate=0")
+    monkeypatch.setattr(views, "PAGE", 4)
+    first = get_json(server, "/api/generations?replicate=0")
+    second = get_json(server, f"/api/generations?replicate=0&start={first['stop']}")
+    assert (first["start"], first["stop"], second["start"], second["stop"]) == (0, 4, 4, 6)
+    assert [a + b for a, b in zip(first["fitness"], second["fitness"], strict=True)] \
+        == whole["fitness"]
+    assert first["average"] + second["average"] == whole["average"]
+    window = get_json(server, "/api/generations?replicate=0&start=1&stop=3")
+    assert window["generations"] == [1, 2]
+
+
+def test_the_summary_holds_the_arena_and_the_run(server, run_folder):
+    summary = get_json(server, "/api/summary")
+    arena = load_arena("complex")
+    assert summary["robots"] == 6 and summary["replicates"] == [0, 1]
+    assert summary["generations_done"] == GENERATIONS
+    assert summary["recorded_replicates"] == [0]
+    shape = summary["arena"]
+    assert len(shape["walls"]) == len(arena.layout.walls)
+    assert len(shape["boxes"]) == len(arena.layout.boxes)
+    assert shape["cylinders"] == arena.discs.tolist()
+
+
+def test_a_season_is_the_recorded_trajectory(server, run_folder):
+    store = Store.open_readonly(run_folder / STORE_NAME)
+    try:
+        every, arrays = store.trajectory(0, 3)
+    finally:
+        store.close()
+    season = get_json(server, "/api/season?replicate=0&generation=3")
+    assert season["samples"] == len(arrays["pose"])
+    assert np.allclose(season["pose"], arrays["pose"], atol=1e-4)
+    assert season["code"] == arrays["code"].tolist()
+    assert season["command"] == arrays["command"].tolist()
+    assert season["interval"] == pytest.approx(every * 0.01)
+
+
+def test_a_long_season_is_down_sampled(server, monkeypatch):
+    monkeypatch.setattr(views, "MAX_SAMPLES", 25)
+    season = get_json(server, "/api/season?replicate=0&generation=0")
+    assert 13 <= season["samples"] <= 25
+    assert season["interval"] == pytest.approx(0.1 * (100 // season["samples"]), rel=0.5)
+
+
+def test_the_mating_season_is_what_the_monitor_heard(server, run_folder):
+    store = Store.open_readonly(run_folder / STORE_NAME)
+    try:
+        frames = store.query("SELECT time, source, kind, length(data) FROM frames "
+                             "WHERE replicate = 1 AND generation = 2 ORDER BY idx")
+        counts = store.query("SELECT frames_sent FROM seasons WHERE replicate = 1 "
+                             "AND generation = 2")[0][0]
+    finally:
+        store.close()
+    mating = get_json(server, "/api/mating?replicate=1&generation=2")
+    assert [(f["source"], f["kind"], f["bytes"]) for f in mating["frames"]] \
+        == [(s, k, n) for _, s, k, n in frames]
+    assert mating["frames"][0]["time"] == 0.0
+    assert [f["time"] for f in mating["frames"]] == pytest.approx(
+        [t - frames[0][0] for t, *_ in frames])
+    assert all(f["airtime"] == pytest.approx(f["bytes"] * 10 / 1200) for f in mating["frames"])
+    assert mating["sent"] == counts and len(mating["pairs"]) == 6
+
+
+def test_a_robot_panel_decodes_its_chromosome_and_table(server, run_folder):
+    store = Store.open_readonly(run_folder / STORE_NAME)
+    try:
+        (chromosome,) = store.query("SELECT chromosome FROM robots WHERE replicate = 1 AND "
+                                    "generation = 4 AND robot = 3")[0]
+        config = parse_config(store.config_data())
+    finally:
+        store.close()
+    bits = np.frombuffer(chromosome, dtype=np.uint8)
+    info = get_json(server, "/api/robot?replicate=1&generation=4&robot=3")
+    assert info["chromosome"] == "".join(map(str, bits))
+    assert info["enabled"] == enabled_sensors(bits).tolist()
+    spec = network_spec(config)
+    table = compile_tables(spec, replicate_connectivity(config, 1),
+                           network_genes(bits, ChromosomeLayout(spec.total_bits)))
+    expected = np.bincount(table, minlength=7) / 65536
+    assert list(info["table"].values()) == pytest.approx(expected.tolist())
+    assert sum(info["used"].values()) == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize("path", [
+    "/static/../app.py", "/static/..%2fapp.py", "/static/%2e%2e/app.py",
+    "/static/%2e%2e%2fapp.py", "/static/vendor/../../views.py", "/static/%2e%2e/%2e%2e/store.py",
+    "/static//etc/passwd", "/static/%2fetc%2fpasswd", "//etc/passwd", "/etc/passwd",
+    "/static/" + "%2e%2e/" * 8 + "etc/passwd", "/../records.sqlite", "/records.sqlite",
+    "/api/../records.sqlite", "/static/index.html/../../app.py",
+])
+def test_a_path_outside_the_static_folder_is_404(server, path):
+    status, body = get(server, path)
+    assert status == 404
+    assert b"import" not in body and b"root:" not in body and b"SQLite" not in body
+
+
+def test_the_page_and_its_files_are_served_with_no_outside_source(server):
+    status, page = get(server, "/")
+    assert status == 200 and b"/static/dashboard.js" in page
+    assert b"http://" not in page and b"https://" not in page
+    for name in ("dashboard.js", "dashboard.css", "vendor/uPlot.iife.min.js"):
+        assert get(server, f"/static/{name}")[0] == 200
+
+
+def test_bad_queries_name_the_parameter(server):
+    for path, word in (("/api/season?replicate=0&generation=x", "generation"),
+                       ("/api/season?replicate=0", "generation is missing"),
+                       ("/api/robot?replicate=-1&generation=0&robot=1", "replicate")):
+        status, body = get(server, path)
+        assert status == 400 and word in json.loads(body)["error"]
+    status, body = get(server, "/api/season?replicate=0&generation=99")
+    assert status == 404 and "generation 100" in json.loads(body)["error"]
+    assert get(server, "/api/generations?replicate=7")[0] == 404
+
+
+def test_no_endpoint_writes_and_the_store_is_opened_read_only(server, run_folder):
+    before = snapshot(run_folder)
+    for path in ("/api/summary", "/api/generations", "/api/season?replicate=0&generation=1",
+                 "/api/robot?replicate=0&generation=1&robot=1"):
+        for method in ("POST", "PUT", "DELETE"):
+            assert get(server, path, method)[0] == 405
+    store = server.app.state.open_store()
+    try:
+        with pytest.raises(sqlite3.OperationalError, match="readonly"):
+            store._db.execute("INSERT INTO meta VALUES ('x', '1')")
+        with pytest.raises(sqlite3.OperationalError, match="readonly"):
+            store._db.execute("DELETE FROM robots")
+    finally:
+        store.close()
+    assert snapshot(run_folder) == before
+
+
+def test_the_server_binds_loopback_by_default(run_folder):
+    assert (HOST, PORT) == ("127.0.0.1", 8765)
+    server = Dashboard(run_folder, port=0)
+    try:
+        assert server.socket.getsockname()[0] == "127.0.0.1"
+        assert server.url.startswith("http://127.0.0.1:")
+    finally:
+        server.socket.close()
+    out = embevo("dashboard", "--help")
+    assert "127.0.0.1" in out.out and "8765" in out.out
+
+
+def test_a_folder_without_records_or_a_busy_port_is_one_line(tmp_path, server):
+    with pytest.raises(DashboardError, match="holds no run"):
+        create_app(tmp_path)
+    (tmp_path / STORE_NAME).write_bytes(b"not sqlite at all" * 100)
+    with pytest.raises(DashboardError, match="not a readable embevo store"):
+        create_app(tmp_path)
+    refused = embevo("dashboard", tmp_path / "nothing")
+    assert refused.code == 2 and len(refused.err_lines) == 1 and "holds no run" in refused.err
+    with pytest.raises(ServeError, match=f"{server.port}"):
+        Dashboard(server.app.state.folder, port=server.port)
+
+
+def test_the_live_socket_pushes_each_new_generation(tmp_path):
+    out = tmp_path / "live"
+    with paced_run(out, generations=5, pause=0.3):
+        while not (out / STORE_NAME).is_file():
+            time.sleep(0.05)
+        with serving(out) as server, connect(
+                f"ws://127.0.0.1:{server.port}/api/live?replicate=0&after=0") as socket:
+            seen = []
+            while len(seen) < 5:
+                page = json.loads(socket.recv(timeout=60))
+                assert page["start"] == len(seen)
+                seen += page["generations"]
+    assert seen == list(range(5))
