@@ -1,15 +1,16 @@
 # embevo: two commands on a fresh machine.
 #   make run   -> virtual environment, install, Experiment 3 with its defaults
-#   make test  -> virtual environment, install with test extras, Debian's chromium if
-#                 missing (apt), ruff, pytest
+#   make test  -> virtual environment, install with test extras, Debian's chromium and
+#                 mosquitto if missing (apt), ruff, pytest
 PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
 SUDO   := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
-SYSTEM := chromium
-# Debian packages the tests drive: Chromium for the dashboard's browser tests
+SYSTEM := chromium mosquitto
+# Debian packages the tests drive: Chromium for the dashboard's browser tests, mosquitto
+# (an MQTT broker) for the radio between robot processes
 
 .PHONY: run test lint bench clean system
 
@@ -25,7 +26,7 @@ run: $(STAMP)
 	$(BIN)/embevo run exp3 --out results/exp3 --force
 
 system:
-	@missing=""; for p in $(SYSTEM); do command -v $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \
+	@missing=""; for p in $(SYSTEM); do command -v $$p >/dev/null 2>&1 || [ -x /usr/sbin/$$p ] || missing="$$missing $$p"; done; \
 	if [ -n "$$missing" ]; then echo "installing$$missing with apt"; \
 	  $(SUDO) apt-get update -qq && $(SUDO) apt-get install -y -qq $$missing >/dev/null; fi
 

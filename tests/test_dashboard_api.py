@@ -4,8 +4,13 @@ files and API, it listens on loopback by default, and it can never write a recor
 from __future__ import annotations
 
 import json
+import signal
+import socket
 import sqlite3
+import subprocess
+import sys
 import time
+import urllib.request
 
 import numpy as np
 import pytest
@@ -230,3 +235,46 @@ def test_the_live_socket_pushes_each_new_generation(tmp_path):
                 assert page["start"] == len(seen)
                 seen += page["generations"]
     assert seen == list(range(5))
+
+
+def test_run_with_dashboard_serves_the_run_and_stops_on_ctrl_c(tmp_path):
+    """`embevo run --dashboard` as a user starts it: the page answers while the run goes
+    and after it, and Ctrl-C stops the server with the run recorded whole."""
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    config = tmp_path / "short.toml"
+    config.write_text('extends = "exp3"\n[experiment]\ngenerations = 4\n[season]\nseconds = 5.0\n')
+    process = subprocess.Popen(
+        [sys.executable, "-m", "embevo", "run", str(config), "--out", str(tmp_path / "run"),
+         "--dashboard", "--port", str(port)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 300
+        summary = None
+        while time.monotonic() < deadline:
+            try:
+                with urllib.request.urlopen(f"http://127.0.0.1:{port}/api/summary") as answer:
+                    summary = json.loads(answer.read())
+                if summary["generations_done"] == 4:
+                    break
+            except OSError:
+                pass
+            time.sleep(0.2)
+        assert summary is not None and summary["generations_done"] == 4
+        said = []
+        for line in process.stderr:
+            said.append(line)
+            if "Ctrl-C stops it" in line:
+                break
+        with urllib.request.urlopen(f"http://127.0.0.1:{port}/api/summary") as answer:
+            assert json.loads(answer.read())["generations_done"] == 4
+        process.send_signal(signal.SIGINT)
+        out, err = process.communicate(timeout=30)
+    finally:
+        if process.poll() is None:
+            process.kill()
+    err = "".join(said) + err
+    assert process.returncode == 0, err
+    assert f"dashboard: http://127.0.0.1:{port}/" in err and "shows the finished run" in err
+    assert "records:" in out and "Traceback" not in err
