@@ -102,7 +102,7 @@ def create_app(folder: Path) -> Starlette:
             except views.NotFound as error:
                 return JSONResponse({"error": str(error)}, status_code=404)
             except StoreError as error:
-                return JSONResponse({"error": str(error)}, status_code=500)
+                return JSONResponse({"error": str(error)}, status_code=503)
             return JSONResponse(body)
         return endpoint
 
@@ -119,12 +119,15 @@ def create_app(folder: Path) -> Starlette:
             return
         try:
             while True:
-                page = await asyncio.to_thread(within, news, replicate, sent)
+                try:
+                    page = await asyncio.to_thread(within, news, replicate, sent)
+                except StoreError:
+                    page = None  # the writer is switching journal modes as it closes
                 if page is not None:
                     await socket.send_json(page)
                     sent = page["stop"]
                 await asyncio.sleep(POLL_SECONDS)
-        except (WebSocketDisconnect, OSError, RuntimeError, views.NotFound, StoreError):
+        except (WebSocketDisconnect, OSError, RuntimeError, views.NotFound):
             return  # the page went away (or the server is stopping): nothing to keep
 
     if kind == "run":

@@ -20,8 +20,13 @@ function element(name, attributes = {}, parent = null) {
   return node;
 }
 
-async function api(path) {
-  const response = await fetch(path);
+async function api(path, tries = 3) {
+  let response = await fetch(path);
+  // a run that is closing holds its store for a moment: ask again before giving up
+  for (let k = 1; k < tries && response.status === 503; k++) {
+    await new Promise((resolve) => setTimeout(resolve, 250 * k));
+    response = await fetch(path);
+  }
   const body = await response.json();
   if (!response.ok) throw new Error(body.error || `${path}: ${response.status}`);
   return body;
