@@ -57,7 +57,8 @@ def test_frames_cross_the_broker_unchanged_and_nobody_hears_itself(broker):
         sender = threading.Thread(target=drain, args=(a,))
         sender.start()
         heard = []
-        while len(heard) < 5:
+        deadline = b.now() + 30
+        while len(heard) < 5 and b.now() < deadline:
             got = b.receive(0.5)
             if got is not None:
                 heard.append(got)
@@ -78,8 +79,10 @@ def test_injected_loss_drops_about_that_share(broker):
     try:
         for k in range(400):
             a.client.publish(TOPIC, encode(Frame(1, k, Stop(k))))
-        while b.counters.received < 400:
+        deadline = b.now() + 30
+        while b.counters.received < 400 and b.now() < deadline:
             b.receive(1.0)
+        assert b.counters.received == 400
         assert 0.22 < b.counters.lost / 400 < 0.38
     finally:
         a.close()

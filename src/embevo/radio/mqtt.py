@@ -122,6 +122,7 @@ class MqttRadio:
         self.client.on_connect = self._on_connect
         self.client.on_disconnect = self._on_disconnect
         self.client.on_message = self._on_message
+        self.client.on_subscribe = self._on_subscribe
         self.client.reconnect_delay_set(min_delay=1, max_delay=2)
         self._ever_connected = False
 
@@ -155,7 +156,10 @@ class MqttRadio:
         if self._ever_connected:
             self.counters.reconnects += 1
         self._ever_connected = True
-        self.connected.set()
+
+    def _on_subscribe(self, client, userdata, mid, reasons, properties) -> None:
+        if not any(reason.is_failure for reason in reasons):
+            self.connected.set()  # the channel is heard from now on
 
     def _on_disconnect(self, client, userdata, flags, reason, properties) -> None:
         self.connected.clear()
