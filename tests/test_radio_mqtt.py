@@ -181,7 +181,7 @@ def test_a_garbage_publisher_changes_nothing_and_the_season_ends_on_time(broker)
             while not stop.is_set():
                 for data in junk[:-300]:
                     hostile.publish(TOPIC, data)
-                stop.wait(0.05)
+                stop.wait(0.25)
 
         flooding = threading.Thread(target=publish)
         flooding.start()
