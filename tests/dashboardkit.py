@@ -9,6 +9,7 @@ import http.client
 import json
 import shutil
 import threading
+import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
@@ -55,7 +56,7 @@ def paced_run(out: Path, generations: int, pause: float) -> Iterator[threading.T
 
     def work() -> None:
         try:
-            run.run(lambda summary: threading.Event().wait(pause))
+            run.run(lambda summary: time.sleep(pause))
         finally:
             run.close()
 

@@ -5,6 +5,7 @@ talk only through the broker ends as it does on the simulated medium, garbage or
 from __future__ import annotations
 
 import threading
+import time
 
 import numpy as np
 import paho.mqtt.client as mqtt
@@ -42,7 +43,7 @@ def drain(radio: MqttRadio) -> None:
     """Publish what `radio` has queued, each frame when its airtime is over."""
     while radio.next_publish is not None:
         radio.publish_due()
-        threading.Event().wait(0.001)
+        time.sleep(0.001)
 
 
 def test_frames_cross_the_broker_unchanged_and_nobody_hears_itself(broker):

@@ -164,13 +164,14 @@ def carry_out(run: Run) -> None:
 
 
 def open_dashboard(folder: Path, host: str, port: int, active: Run | None = None):
-    """The dashboard on `folder`, serving from a thread; a port in use is a one-line error
-    (and a run already started is closed first, keeping its folder as it is)."""
+    """The dashboard on `folder`, bound but not yet serving; a folder with no run or a
+    port in use is a one-line error (and a run already started is closed first, keeping
+    its folder as it is)."""
     from embevo.monitor.dashboard.app import DashboardError
     from embevo.monitor.dashboard.serving import Dashboard, ServeError
 
     try:
-        return Dashboard(folder, host, port).start()
+        return Dashboard(folder, host, port)
     except (DashboardError, ServeError) as error:
         if active is not None:
             active.close("interrupted")
@@ -188,13 +189,7 @@ def dashboard_command(
 ) -> None:
     """Show a run (arena, fitness, behaviour, mating seasons, robots) or a sweep in the
     browser, read-only; a run in progress grows on the page as it records. Ctrl-C stops."""
-    from embevo.monitor.dashboard.app import DashboardError
-    from embevo.monitor.dashboard.serving import Dashboard, ServeError
-
-    try:
-        server = Dashboard(folder, host, port)
-    except (DashboardError, ServeError) as error:
-        fail(str(error))
+    server = open_dashboard(folder, host, port)
     log(f"dashboard: {server.url} (Ctrl-C stops it)")
     server.serve()
 
@@ -245,7 +240,7 @@ def run(
     if not dashboard:
         carry_out(active)
         return
-    server = open_dashboard(target, host, port, active)
+    server = open_dashboard(target, host, port, active).start()
     log(f"dashboard: {server.url}")
     carry_out(active)
     log(f"dashboard: {server.url} shows the finished run; Ctrl-C stops it")

@@ -115,7 +115,6 @@ class MqttRadio:
         self._outbox: list[tuple[float, bytes]] = []
         self._lock = threading.Lock()
         self.connected = threading.Event()
-        self._mqtt = mqtt
         self.client = mqtt.Client(mqtt.CallbackAPIVersion.VERSION2,
                                   client_id=f"embevo-radio-{node_id}-{id(self):x}",
                                   protocol=mqtt.MQTTv5)

@@ -31,7 +31,6 @@ def bind(host: str, port: int) -> socket.socket:
         sock.listen(128)
     except OSError as error:
         raise ServeError(f"cannot serve on {host}:{port}: {error.strerror or error}") from None
-    sock.set_inheritable(True)
     return sock
 
 

@@ -95,12 +95,12 @@ def generations(store: Store, replicate: int, start: int = 0, stop: int | None =
     """Generations [start, stop) of one replicate (at most PAGE): each robot's fitness,
     the population's average and best, what the robots did (metres and collisions a
     minute, population means) and the mating season's roles and partners."""
-    if replicate not in store.replicates():
+    total = generations_done(store, replicate)
+    if total == 0:
         raise NotFound(f"no replicate {replicate}; recorded: {store.replicates()}")
     config = store.config_data()
     robots = config["population"]["robots"]
     minutes = float(config["season"]["seconds"]) / 60.0
-    total = generations_done(store, replicate)
     start, stop = _page(start, stop, total)
     rows = store.query(
         "SELECT generation, robot, role, partner, fitness, collisions, distance FROM robots "
