@@ -59,6 +59,21 @@ def _aim(c: float, s: float, offsets: np.ndarray, dirs_x: np.ndarray, dirs_y: np
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
+def _echo_disc(x: float, y: float, cx: float, cy: float, cr: float, reach: float,
+               aimed: bool, c: float, s: float, offsets: np.ndarray, dirs_x: np.ndarray,
+               dirs_y: np.ndarray, free: np.ndarray) -> bool:
+    """Shorten every ray's free distance to a disc (a cylinder or another robot) within
+    reach of (x, y), aiming the rays first if they are not yet; whether they are aimed."""
+    if farther_than(x - cx, y - cy, reach + cr):
+        return aimed
+    if not aimed:
+        _aim(c, s, offsets, dirs_x, dirs_y, free)
+    for k in range(free.shape[0]):
+        free[k] = min(free[k], ray_disc(x, y, dirs_x[k], dirs_y[k], cx, cy, cr))
+    return True
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def sensor_code(pose: np.ndarray, r: int, radius: float, geometry: Geometry, senses: Senses,
                 scratch: Scratch, key: np.uint64, cos_h: float, sin_h: float) -> int:
     """The 16-line code robot r's sensor module reads (robots filed in the robot grid):
@@ -88,24 +103,12 @@ def sensor_code(pose: np.ndarray, r: int, radius: float, geometry: Geometry, sen
                 free[k] = min(free[k], ray_segment(x, y, dirs_x[k], dirs_y[k], ax, ay, bx, by))
         for n in range(disc_start[c], disc_start[c + 1]):
             d = disc_ids[n]
-            cx, cy, cr = discs[d, 0], discs[d, 1], discs[d, 2]
-            if farther_than(x - cx, y - cy, reach + cr):
-                continue
-            if not aimed:
-                _aim(cos_h, sin_h, offsets, dirs_x, dirs_y, free)
-                aimed = True
-            for k in range(rays):
-                free[k] = min(free[k], ray_disc(x, y, dirs_x[k], dirs_y[k], cx, cy, cr))
+            aimed = _echo_disc(x, y, discs[d, 0], discs[d, 1], discs[d, 2], reach, aimed,
+                               cos_h, sin_h, offsets, dirs_x, dirs_y, free)
     for i in range(neighbours(r, False, geometry, scratch)):
         q = near[i]
-        qx, qy = pose[q, 0], pose[q, 1]
-        if farther_than(x - qx, y - qy, reach + radius):
-            continue
-        if not aimed:
-            _aim(cos_h, sin_h, offsets, dirs_x, dirs_y, free)
-            aimed = True
-        for k in range(rays):
-            free[k] = min(free[k], ray_disc(x, y, dirs_x[k], dirs_y[k], qx, qy, radius))
+        aimed = _echo_disc(x, y, pose[q, 0], pose[q, 1], radius, reach, aimed,
+                           cos_h, sin_h, offsets, dirs_x, dirs_y, free)
     return _module_code(r, radius, senses.angles.shape[0], senses.range, senses.noise_sd,
                         senses.false_rate, free, aimed, key)
 
