@@ -6,7 +6,7 @@ from embevo.cli import app
 from embevo.experiment.config import preset_files
 
 COMMANDS = ["run", "resume", "sweep", "plot", "animate", "report", "export", "experiments",
-            "arenas", "version", "dashboard"]
+            "arenas", "version", "dashboard", "robot", "world", "monitor"]
 
 
 def test_the_list_of_commands_is_complete():

@@ -218,6 +218,17 @@ def run(
                                       min=0, max=65535)] = DASHBOARD_PORT,
     host: Annotated[str, typer.Option(help="The dashboard's address (with --dashboard); "
                                       "loopback unless told otherwise.")] = DASHBOARD_HOST,
+    processes: Annotated[bool, typer.Option(
+        help="Run replicate 0 as processes: one per robot, a world and a monitor, talking "
+             "over an MQTT broker (mosquitto is started if no --broker is given).")] = False,
+    broker: Annotated[str | None, typer.Option(
+        help="The MQTT broker (mqtt://HOST:PORT), with --processes.")] = None,
+    time_scale: Annotated[float, typer.Option(
+        help="Wall seconds per simulated second of the radio and of real-time working "
+             "seasons, with --processes.", min=0.01, max=100.0)] = 0.25,
+    real_time: Annotated[bool, typer.Option(
+        help="With --processes: working seasons in (scaled) real time instead of lock-step."
+    )] = False,
 ) -> None:
     """Run an experiment: records in OUT/records.sqlite, figures in OUT/figures, the
     resolved config in OUT/config.toml and provenance in OUT/run.json."""
@@ -228,6 +239,9 @@ def run(
                      if v is not None}
         config = override(config, "experiment", **overrides)
         target = output_folder(out, config)
+        if processes:
+            run_as_processes(config, target, broker, time_scale, real_time, force)
+            return
         provenance = runfolder.provenance(experiment, overrides, config.experiment.seed)
         active = Run.start(config, target, force=force, provenance=provenance)
     except USER_ERRORS as error:
@@ -372,6 +386,111 @@ def carry_out_sweep(active, scheduler: str | None, workers: int | None,
     active.close()
     typer.echo(f"records: {active.store.path}")
     typer.echo(f"report: embevo report {active.out}")
+
+
+def run_as_processes(config: Config, target: Path, broker: str | None, time_scale: float,
+                     real_time: bool, force: bool) -> None:
+    from embevo.experiment.processes import ProcessError, run_processes
+    from embevo.radio.mqtt import Broker, BrokerError
+
+    try:
+        address = None if broker is None else Broker.parse(broker)
+        log(f"processes: {config.population.robots} robots, a world and a monitor on "
+            f"{address.url if address else 'a mosquitto of its own'}")
+        started = time.perf_counter()
+        done = run_processes(config, target, address, lockstep=not real_time,
+                             time_scale=time_scale, force=force)
+    except (*USER_ERRORS, BrokerError, ProcessError) as error:
+        fail(str(error))
+    minutes = (time.perf_counter() - started) / 60
+    log(f"{done} generations in {60 * minutes:.1f} s ({done / minutes:.1f} a minute)")
+    typer.echo(f"records: {target / STORE_NAME}")
+
+
+def process_config(path: Path) -> Config:
+    try:
+        return load_config(str(path))
+    except USER_ERRORS as error:
+        fail(str(error))
+
+
+@app.command()
+def robot(
+    id: Annotated[int, typer.Option("--id", help="This robot's id (1..robots).", min=1)],
+    broker: Annotated[str, typer.Option(help="The MQTT broker, mqtt://HOST:PORT.")],
+    config: Annotated[Path, typer.Option(help="The run's config (OUT/config.toml).")],
+    epoch: Annotated[float, typer.Option(help="The run's radio clock origin (wall time).")]
+    = 0.0,
+    time_scale: Annotated[float, typer.Option(help="Wall seconds per radio second.",
+                                              min=0.01, max=100.0)] = 1.0,
+    loss: Annotated[float, typer.Option(help="Share of received frames lost.",
+                                        min=0.0, max=1.0)] = 0.0,
+    corruption: Annotated[float, typer.Option(help="Share of received frames damaged.",
+                                              min=0.0, max=1.0)] = 0.0,
+) -> None:
+    """One robot of replicate 0 as its own process: its sensors and motors from the world
+    process, its radio on the broker (started by `embevo run --processes`)."""
+    from embevo.experiment.runner import channel, new_robot
+    from embevo.radio.mqtt import Broker, BrokerError, LinkFaults, MqttRadio
+    from embevo.robot.process import BodyLink, run_robot
+    from embevo.seeding import generator
+
+    settings = process_config(config)
+    if id > settings.population.robots:
+        fail(f"--id {id}: the team has robots 1..{settings.population.robots}")
+    try:
+        address = Broker.parse(broker)
+        radio = MqttRadio(id, address, channel(settings), time_scale,
+                          LinkFaults(loss, corruption),
+                          generator(settings.experiment.seed, 9, id),
+                          epoch=epoch or None).open()
+        body = BodyLink(id, address).open()
+    except BrokerError as error:
+        fail(str(error))
+    try:
+        run_robot(new_robot(settings, 0, id, radio), radio, body,
+                  settings.fitness.resolved(), settings.season.step)
+    finally:
+        body.close()
+        radio.close()
+
+
+@app.command()
+def world(
+    broker: Annotated[str, typer.Option(help="The MQTT broker, mqtt://HOST:PORT.")],
+    config: Annotated[Path, typer.Option(help="The run's config (OUT/config.toml).")],
+    time_scale: Annotated[float, typer.Option(help="Wall seconds per simulated second.",
+                                              min=0.01, max=100.0)] = 1.0,
+    real_time: Annotated[bool, typer.Option(help="Working seasons in real time, not "
+                                            "lock-step.")] = False,
+) -> None:
+    """The world process: the bodies of replicate 0, each robot served its own sensors."""
+    from embevo.experiment.processes import ProcessError, WorldProcess
+    from embevo.radio.mqtt import Broker, BrokerError
+
+    settings = process_config(config)
+    try:
+        WorldProcess(settings, Broker.parse(broker), lockstep=not real_time,
+                     time_scale=time_scale).run()
+    except (BrokerError, ProcessError) as error:
+        fail(str(error))
+
+
+@app.command()
+def monitor(
+    broker: Annotated[str, typer.Option(help="The MQTT broker, mqtt://HOST:PORT.")],
+    config: Annotated[Path, typer.Option(help="The run's config (OUT/config.toml).")],
+    out: Annotated[Path, typer.Option(help="The run folder to write records.sqlite into.")],
+) -> None:
+    """The monitor process: hears the radio and every robot's reports, writes the store."""
+    from embevo.experiment.processes import MonitorProcess
+    from embevo.radio.mqtt import Broker, BrokerError
+
+    settings = process_config(config)
+    try:
+        MonitorProcess(settings, Broker.parse(broker), out).run()
+    except (BrokerError, StoreError) as error:
+        fail(str(error))
 
 
 @app.command()

@@ -38,6 +38,7 @@ from embevo.monitor.store import (
 )
 from embevo.radio.frames import Channel
 from embevo.radio.medium import MediumConfig, SimMedium
+from embevo.radio.transport import Transport
 from embevo.ramnet import Networks, NetworkSpec, connectivity_matrix
 from embevo.robot.evolution import MatingRules
 from embevo.robot.robot import Robot
@@ -137,24 +138,31 @@ def replicate_connectivity(config: Config, b: int) -> np.ndarray:
 def new_replicate(config: Config, b: int) -> Replicate:
     """Replicate b as it starts: connectivity, robots, radio, monitor."""
     seed = child(config.experiment.seed, b)
-    spec = network_spec(config)
-    layout = ChromosomeLayout(spec.total_bits)
-    connectivity = replicate_connectivity(config, b)
-    rules = mating_rules(config, seed, layout)
     r = config.radio
-    medium = SimMedium(MediumConfig(channel=rules.channel, loss=r.loss,
+    medium = SimMedium(MediumConfig(channel=channel(config), loss=r.loss,
                                     corruption=r.corruption, duplication=r.duplication),
                        generator(seed, 3))
     listener = Listener()
     medium.listen(listener)
     robots = []
-    chromosomes = initial_chromosomes(config, layout, spec, connectivity, generator(seed, 1))
-    for i, chromosome in enumerate(chromosomes, start=1):
-        robot = Robot(i, spec, connectivity, rules, chromosome, medium.port(i),
-                      generator(seed, 4, i), speeds_evolved="speeds" in config.evolution.regions)
+    for i in range(1, config.population.robots + 1):
+        robot = new_robot(config, b, i, medium.port(i))
         medium.attach(robot.evolution)
         robots.append(robot)
-    return Replicate(connectivity, robots, medium, listener)
+    return Replicate(replicate_connectivity(config, b), robots, medium, listener)
+
+
+def new_robot(config: Config, b: int, robot_id: int, transport: Transport) -> Robot:
+    """Robot `robot_id` of replicate b as it starts, on the radio `transport`: the same
+    robot whether it runs in the runner or as a process of its own."""
+    seed = child(config.experiment.seed, b)
+    spec = network_spec(config)
+    layout = ChromosomeLayout(spec.total_bits)
+    connectivity = replicate_connectivity(config, b)
+    chromosomes = initial_chromosomes(config, layout, spec, connectivity, generator(seed, 1))
+    return Robot(robot_id, spec, connectivity, mating_rules(config, seed, layout),
+                 chromosomes[robot_id - 1], transport, generator(seed, 4, robot_id),
+                 speeds_evolved="speeds" in config.evolution.regions)
 
 
 def new_world(config: Config, arena: Arena, ids: Sequence[int]) -> BatchWorld:

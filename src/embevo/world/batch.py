@@ -182,11 +182,7 @@ class BatchWorld:
         stopped for the mating season); the bodies stay where they stopped.
         """
         steps = int(round(seconds / self.step_seconds))
-        self.status[..., HELD_AND_RESCUE] = 0
-        self.status[..., COLLISIONS] = 0
-        score = new_state(self.arenas * self.robots, self._params).reshape(
-            self.arenas, self.robots, -1)
-        distance = np.zeros((self.arenas, self.robots))
+        score, distance = self.begin_season()
         rec = buffers(record, self.arenas, self.robots, steps)
         self.step(steps, score, distance, rec)
         trajectory = None
@@ -194,6 +190,16 @@ class BatchWorld:
             trajectory = Trajectory(record.arenas, record.every, *rec[2:])
         return SeasonResult(score[..., FITNESS].copy(), self.status[..., COLLISIONS].copy(),
                             distance, score[..., COMMAND_STEPS:].copy(), trajectory)
+
+    def begin_season(self) -> tuple[np.ndarray, np.ndarray]:
+        """Clear what the last season left (held commands, rescues, the collision count:
+        the robots stopped for the mating season); a fresh supervisor state and distance
+        for `step` to add to."""
+        self.status[..., HELD_AND_RESCUE] = 0
+        self.status[..., COLLISIONS] = 0
+        score = new_state(self.arenas * self.robots, self._params).reshape(
+            self.arenas, self.robots, -1)
+        return score, np.zeros((self.arenas, self.robots))
 
     def step(self, steps: int, score: np.ndarray, distance: np.ndarray, rec=None) -> None:
         """Advance every arena `steps` control periods, accumulating into score (the

@@ -1,0 +1,424 @@
+"""The robots as separate processes: the world process, the monitor process, and the
+driver that starts them all (and mosquitto), waits, and stops them by PID.
+
+The world process simulates the bodies and nothing else. Each control period it reads
+every robot's sensors, sends each robot its own code (with what its motors did and whether
+its bumper hit something in the last period), waits for each robot's command (lock-step:
+as long as it takes; real time: until the period's end, a late robot keeping its last
+command), and moves the bodies one period. A robot that stays silent for `silence`
+seconds is dead: its body stops where it is. The robots score themselves and breed over
+the radio topic; the monitor process hears the radio and every robot's reports and writes
+the records, as the chapter's monitor PC did.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import queue
+import shutil
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import paho.mqtt.client as mqtt
+
+from embevo import __version__
+from embevo.commands import COMMAND_COUNT
+from embevo.experiment import runfolder
+from embevo.experiment.config import Config
+from embevo.experiment.runner import mating_rules, network_spec, new_world
+from embevo.genome import ChromosomeLayout
+from embevo.monitor.store import (
+    STORE_NAME,
+    FrameRecord,
+    RobotRecord,
+    SeasonRecord,
+    Store,
+)
+from embevo.radio.frames import Channel, FrameError, decode
+from embevo.radio.mqtt import TOPIC, Broker, BrokerError, nodelay
+from embevo.ramnet import CODE_COUNT
+from embevo.robot.process import (
+    EVENTS,
+    MOTORS,
+    NONE,
+    ROOT,
+    Senses,
+    senses_topic,
+)
+from embevo.seeding import child
+from embevo.world.arena import load_arena
+from embevo.world.recording import Recording, buffers
+from embevo.world.season import COLLISIONS
+
+MONITOR_STATUS = f"{ROOT}/monitor/status"
+MATING_DELAY = 0.5
+"""Wall seconds between the end of a working season and the first STOP: every robot is
+waiting for STOP by then."""
+
+
+class ProcessError(RuntimeError):
+    """A process run that cannot go on; the message is one line."""
+
+
+def client(name: str, broker: Broker) -> mqtt.Client:
+    """A connected paho client (its loop running), or a BrokerError."""
+    c = mqtt.Client(mqtt.CallbackAPIVersion.VERSION2, client_id=f"embevo-{name}-{id(name):x}",
+                    protocol=mqtt.MQTTv5)
+    c.reconnect_delay_set(min_delay=1, max_delay=2)
+    try:
+        c.connect(broker.host, broker.port, keepalive=10)
+        nodelay(c)
+    except OSError as error:
+        raise BrokerError(f"no broker at {broker.url}: {error.strerror or error}") from None
+    c.loop_start()
+    return c
+
+
+class Inbox:
+    """Messages of the topics a client subscribed to, as (topic, payload), in order."""
+
+    def __init__(self, c: mqtt.Client, topics: list[str]) -> None:
+        self.queue: queue.Queue[tuple[str, bytes]] = queue.Queue()
+        subscribed = queue.Queue()
+
+        def on_connect(cl, userdata, flags, reason, properties) -> None:
+            if not reason.is_failure:
+                nodelay(cl)
+                cl.subscribe([(t, 1) for t in topics])
+
+        c.on_connect = on_connect
+        c.on_subscribe = lambda *args: subscribed.put(True)
+        c.on_message = lambda cl, userdata, m: self.queue.put((m.topic, bytes(m.payload)))
+        c.subscribe([(t, 1) for t in topics])
+        try:
+            subscribed.get(timeout=10)
+        except queue.Empty:
+            raise BrokerError("the broker did not take the subscriptions") from None
+
+    def get(self, timeout: float) -> tuple[str, bytes] | None:
+        try:
+            return self.queue.get(timeout=max(0.0, timeout))
+        except queue.Empty:
+            return None
+
+
+def status_of(topic: str, payload: bytes) -> tuple[int, dict] | None:
+    """(robot id, report) of a robot's status message; None for anything else."""
+    parts = topic.split("/")
+    if len(parts) != 4 or parts[1] != "robot" or parts[3] != "status":
+        return None
+    try:
+        report = json.loads(payload)
+        return int(parts[2]), report if isinstance(report, dict) else None
+    except (ValueError, TypeError):
+        return None
+
+
+@dataclass
+class WorldProcess:
+    """The bodies of replicate 0 in its arena, served to the robot processes."""
+
+    config: Config
+    broker: Broker
+    lockstep: bool = True
+    time_scale: float = 1.0
+    silence: float = 10.0
+    first_silence: float = 180.0
+    alive: set[int] = field(default_factory=set)
+
+    def run(self) -> int:
+        """Every generation of the config; the number run."""
+        config = self.config
+        robots = config.population.robots
+        world = new_world(config, load_arena(config.world.arena, robots), [0])
+        c = client("world", self.broker)
+        topics = [f"{ROOT}/robot/{i}/{kind}" for i in range(1, robots + 1)
+                  for kind in ("motors", "status")]
+        inbox = Inbox(c, [*topics, MONITOR_STATUS])
+        self.alive = set(range(1, robots + 1))
+        try:
+            self._await_monitor(inbox)
+            for g in range(config.experiment.generations):
+                levels = self._await_ready(inbox, g)
+                if not self.alive:
+                    break
+                self._working_season(c, inbox, world, levels)
+            return config.experiment.generations
+        finally:
+            c.publish(EVENTS, json.dumps({"event": "end"}), qos=1).wait_for_publish(5)
+            c.disconnect()
+            c.loop_stop()
+
+    def _await_monitor(self, inbox: Inbox) -> None:
+        deadline = time.monotonic() + self.first_silence
+        while time.monotonic() < deadline:
+            got = inbox.get(deadline - time.monotonic())
+            if got and got[0] == MONITOR_STATUS:
+                return
+        raise ProcessError("no monitor reported on the broker")
+
+    def _await_ready(self, inbox: Inbox, g: int) -> dict[int, tuple[int, int, int]]:
+        """Each live robot's speed levels for generation g; the silent ones die."""
+        ready: dict[int, tuple[int, int, int]] = {}
+        wait = self.first_silence if g == 0 else self.silence + self._mating_bound()
+        deadline = time.monotonic() + wait
+        while set(ready) < self.alive and time.monotonic() < deadline:
+            got = inbox.get(deadline - time.monotonic())
+            found = got and status_of(*got)
+            if found and found[1].get("event") == "ready" and found[1].get("generation") == g:
+                levels = found[1].get("levels")
+                if isinstance(levels, list) and len(levels) == 3:
+                    ready[found[0]] = tuple(int(v) for v in levels)
+        self.alive &= set(ready)
+        return ready
+
+    def _mating_bound(self) -> float:
+        layout = ChromosomeLayout(network_spec(self.config).total_bits)
+        rules = mating_rules(self.config, child(self.config.experiment.seed, 0), layout)
+        return 2 * rules.longest_season() * self.time_scale + MATING_DELAY
+
+    def _working_season(self, c: mqtt.Client, inbox: Inbox, world, ready: dict) -> None:
+        robots = self.config.population.robots
+        levels = np.array([[ready.get(i, (0, 0, 0)) for i in range(1, robots + 1)]])
+        world.configure(tables=np.zeros((1, robots, CODE_COUNT), dtype=np.uint8),
+                        enabled=np.ones((1, robots, 8), dtype=bool), levels=levels)
+        score, distance = world.begin_season()
+        rec = buffers(Recording(1, (0,)), 1, robots, 1)
+        executed, collided = [NONE] * robots, [False] * robots
+        commands = [0] * robots
+        steps = self.config.season_steps
+        period = self.config.season.step * self.time_scale
+        start = time.monotonic()
+        for t in range(steps):
+            codes = world.read_sensors()[0]
+            for i in sorted(self.alive):
+                c.publish(senses_topic(i), Senses(t, int(codes[i - 1]), executed[i - 1],
+                                                  collided[i - 1], False, 0.0).pack(), qos=0)
+            until = start + (t + 1) * period if not self.lockstep else None
+            for i, command in self._commands(inbox, t, until).items():
+                commands[i - 1] = command
+            for r in range(robots):
+                world.tables[0, r, codes[r]] = commands[r]
+            before = world.status[0, :, COLLISIONS].copy()
+            world.step(1, score, distance, rec)
+            executed = [int(v) for v in rec[3][0, 0]]
+            collided = [bool(v) for v in world.status[0, :, COLLISIONS] > before]
+            if until is not None:
+                time.sleep(max(0.0, until - time.monotonic()))
+        mating_at = time.time() + MATING_DELAY
+        for i in sorted(self.alive):
+            c.publish(senses_topic(i), Senses(steps, 0, executed[i - 1], collided[i - 1],
+                                              True, mating_at).pack(), qos=0)
+        c.publish(f"{ROOT}/world/season", json.dumps({
+            "alive": sorted(self.alive),
+            "collisions": world.status[0, :, COLLISIONS].tolist(),
+            "distance": distance[0].tolist(),
+            "command_steps": score[0, :, -(COMMAND_COUNT + 1):].tolist()}), qos=1)
+
+    def _commands(self, inbox: Inbox, t: int, until: float | None) -> dict[int, int]:
+        """The commands of step t that arrive (lock-step: from every live robot, or the
+        silent ones die; real time: by `until`)."""
+        answered: dict[int, int] = {}
+        deadline = until if until is not None else time.monotonic() + self.silence
+        while set(answered) < self.alive:
+            got = inbox.get(deadline - time.monotonic())
+            if got is None:
+                if until is None:
+                    self.alive &= set(answered)
+                break
+            topic, payload = got
+            parts = topic.split("/")
+            if len(parts) == 4 and parts[3] == "motors" and len(payload) == MOTORS.size:
+                step, command = MOTORS.unpack(payload)
+                if step == t and command < COMMAND_COUNT:
+                    answered[int(parts[2])] = command
+        return answered
+
+
+@dataclass
+class MonitorProcess:
+    """Hears the radio, the world and every robot's reports; writes the store."""
+
+    config: Config
+    broker: Broker
+    out: Path
+    silence: float = 10.0
+
+    def run(self) -> int:
+        """Generations recorded."""
+        config = self.config
+        robots = config.population.robots
+        arena = load_arena(config.world.arena, robots)
+        store = Store.create(self.out / STORE_NAME, {
+            "config": config.model_dump(mode="json"), "arena": arena.layout.model_dump(
+                mode="json"), "embevo": __version__, "replicates": [0], "processes": True})
+        c = client("monitor", self.broker)
+        inbox = Inbox(c, [TOPIC, f"{ROOT}/robot/+/status", f"{ROOT}/world/season", EVENTS])
+        c.publish(MONITOR_STATUS, json.dumps({"event": "ready"}), qos=1, retain=True)
+        channel = Channel(bit_rate=config.radio.bit_rate)
+        done, self._ended = 0, False
+        try:
+            while not self._ended and (
+                    g := self._generation(inbox, store, channel, done, robots)) is not None:
+                done = g + 1
+        finally:
+            c.publish(MONITOR_STATUS, b"", qos=1, retain=True).wait_for_publish(5)
+            c.disconnect()
+            c.loop_stop()
+            store.close()
+        return done
+
+    def _generation(self, inbox: Inbox, store: Store, channel: Channel, g: int,
+                    robots: int) -> int | None:
+        season = None
+        while season is None:
+            got = inbox.get(3600)
+            if got is None or got[0] == EVENTS:
+                return None
+            if got[0].endswith("/world/season"):
+                season = json.loads(got[1])
+        alive = set(season["alive"])
+        mated: dict[int, dict] = {}
+        frames: list[FrameRecord] = []
+        started = time.time()
+        while set(mated) < alive:
+            got = inbox.get(self.silence + 2 * 60 - (time.time() - started))
+            if got is None:
+                break
+            topic, payload = got
+            if topic == TOPIC:
+                frames.append(self._frame(g, len(frames), payload))
+                continue
+            if topic == EVENTS:
+                self._ended = True  # the world is done; this last mating season goes on
+                continue
+            found = status_of(topic, payload)
+            if found and found[1].get("event") == "mated" and found[1].get("generation") == g:
+                mated[found[0]] = found[1]
+        rows = [self._row(g, i, mated.get(i), season) for i in range(1, robots + 1)]
+        length = (frames[-1].time - frames[0].time + channel.airtime(len(frames[-1].data))
+                  if frames else 0.0)
+        damaged = sum(f.damaged for f in frames)
+        store.write_generation(g, rows, [SeasonRecord(0, g, length, len(frames), 0, 0, damaged)],
+                               frames, [], b"")
+        return g
+
+    @staticmethod
+    def _frame(g: int, idx: int, data: bytes) -> FrameRecord:
+        try:
+            frame = decode(data)
+            return FrameRecord(0, g, idx, time.time(), frame.source, frame.kind.name, False,
+                               data)
+        except FrameError:
+            return FrameRecord(0, g, idx, time.time(), -1, "?", True, data)
+
+    @staticmethod
+    def _row(g: int, i: int, report: dict | None, season: dict) -> RobotRecord:
+        collisions = int(season["collisions"][i - 1])
+        distance = float(season["distance"][i - 1])
+        steps = tuple(int(n) for n in season["command_steps"][i - 1])
+        if report is None:
+            return RobotRecord(0, g, i, 0, 0.0, "dead", None, b"", b"", collisions, distance,
+                               steps)
+        bits = bytes(int(ch) for ch in report.get("chromosome", ""))
+        mask = bytes(int(ch) for ch in report.get("mask", ""))
+        return RobotRecord(0, g, i, int(report["fitness"]), float(report["score"]),
+                           str(report["role"]), report.get("partner"), bits, mask, collisions,
+                           distance, steps)
+
+
+def mosquitto_path() -> str | None:
+    return shutil.which("mosquitto") or next(
+        (p for p in ("/usr/sbin/mosquitto",) if Path(p).exists()), None)
+
+
+def free_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+@contextlib.contextmanager
+def own_broker(folder: Path):
+    """A mosquitto of this run's own on 127.0.0.1 and a free port, stopped by PID."""
+    binary = mosquitto_path()
+    if binary is None:
+        raise ProcessError("no --broker given and mosquitto is not installed "
+                           "(apt-get install mosquitto)")
+    broker = Broker("127.0.0.1", free_port())
+    conf = folder / "mosquitto.conf"
+    conf.write_text(f"listener {broker.port} 127.0.0.1\nallow_anonymous true\n"
+                    "persistence false\nset_tcp_nodelay true\n")
+    process = subprocess.Popen([binary, "-c", str(conf)], stdout=subprocess.DEVNULL,
+                               stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 10
+        while True:
+            with contextlib.suppress(OSError), socket.create_connection(
+                    (broker.host, broker.port), timeout=0.2):
+                break
+            if time.monotonic() > deadline or process.poll() is not None:
+                raise ProcessError(f"mosquitto did not start on {broker.url}")
+            time.sleep(0.02)
+        yield broker
+    finally:
+        stop(process)
+
+
+def stop(process: subprocess.Popen, grace: float = 5.0) -> None:
+    """End a child process by its PID: politely, then for good."""
+    if process.poll() is None:
+        process.terminate()
+        try:
+            process.wait(grace)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.wait(grace)
+
+
+def run_processes(config: Config, out: Path, broker: Broker | None = None,
+                  lockstep: bool = True, time_scale: float = 0.25, force: bool = False) -> int:
+    """Run the config's replicate 0 as processes: a monitor, a world and one process per
+    robot, on `broker` (or a mosquitto of its own). Returns the generations recorded."""
+    out = Path(out)
+    refusal = f"{out} already holds a run; use --force to overwrite it"
+    runfolder.check_new(out, STORE_NAME, force, refusal)
+    lock = runfolder.claim(out, STORE_NAME, force, refusal)
+    try:
+        runfolder.write_config(out, config, load_arena(
+            config.world.arena, config.population.robots).layout.model_dump(mode="json"))
+        with tempfile.TemporaryDirectory() as tmp, contextlib.ExitStack() as stack:
+            if broker is None:
+                broker = stack.enter_context(own_broker(Path(tmp)))
+            common = ["--broker", broker.url, "--config", str(out / "config.toml")]
+            python = [sys.executable, "-m", "embevo"]
+            children: list[subprocess.Popen] = []
+            stack.callback(lambda: [stop(p) for p in children])
+            monitor = subprocess.Popen([*python, "monitor", *common, "--out", str(out)])
+            children.append(monitor)
+            epoch = str(time.time())
+            for i in range(1, config.population.robots + 1):
+                children.append(subprocess.Popen(
+                    [*python, "robot", "--id", str(i), *common, "--epoch", epoch,
+                     "--time-scale", str(time_scale)]))
+            world = subprocess.Popen([*python, "world", *common, "--time-scale",
+                                      str(time_scale), *([] if lockstep else ["--real-time"])])
+            children.append(world)
+            if world.wait() != 0:
+                raise ProcessError(f"the world process ended with exit code {world.returncode}")
+            if monitor.wait(120) != 0:
+                raise ProcessError(f"the monitor ended with exit code {monitor.returncode}")
+        store = Store.open_readonly(out / STORE_NAME)
+        try:
+            return store.generations_done() or len({r[1] for r in store.robot_rows()})
+        finally:
+            store.close()
+    finally:
+        lock.release()
