@@ -416,7 +416,7 @@ def process_config(path: Path) -> Config:
 
 @app.command()
 def robot(
-    id: Annotated[int, typer.Option("--id", help="This robot's id (1..robots).", min=1)],
+    robot_id: Annotated[int, typer.Option("--id", help="This robot's id (1..robots).", min=1)],
     broker: Annotated[str, typer.Option(help="The MQTT broker, mqtt://HOST:PORT.")],
     config: Annotated[Path, typer.Option(help="The run's config (OUT/config.toml).")],
     epoch: Annotated[float, typer.Option(help="The run's radio clock origin (wall time).")]
@@ -436,19 +436,19 @@ def robot(
     from embevo.seeding import generator
 
     settings = process_config(config)
-    if id > settings.population.robots:
-        fail(f"--id {id}: the team has robots 1..{settings.population.robots}")
+    if robot_id > settings.population.robots:
+        fail(f"--id {robot_id}: the team has robots 1..{settings.population.robots}")
     try:
         address = Broker.parse(broker)
-        radio = MqttRadio(id, address, channel(settings), time_scale,
+        radio = MqttRadio(robot_id, address, channel(settings), time_scale,
                           LinkFaults(loss, corruption),
-                          generator(settings.experiment.seed, 9, id),
+                          generator(settings.experiment.seed, 9, robot_id),
                           epoch=epoch or None).open()
-        body = BodyLink(id, address).open()
+        body = BodyLink(robot_id, address).open()
     except BrokerError as error:
         fail(str(error))
     try:
-        run_robot(new_robot(settings, 0, id, radio), radio, body,
+        run_robot(new_robot(settings, 0, robot_id, radio), radio, body,
                   settings.fitness.resolved(), settings.season.step)
     finally:
         body.close()
@@ -481,6 +481,8 @@ def monitor(
     broker: Annotated[str, typer.Option(help="The MQTT broker, mqtt://HOST:PORT.")],
     config: Annotated[Path, typer.Option(help="The run's config (OUT/config.toml).")],
     out: Annotated[Path, typer.Option(help="The run folder to write records.sqlite into.")],
+    time_scale: Annotated[float, typer.Option(help="Wall seconds per radio second.",
+                                              min=0.01, max=100.0)] = 1.0,
 ) -> None:
     """The monitor process: hears the radio and every robot's reports, writes the store."""
     from embevo.experiment.processes import MonitorProcess
@@ -488,7 +490,7 @@ def monitor(
 
     settings = process_config(config)
     try:
-        MonitorProcess(settings, Broker.parse(broker), out).run()
+        MonitorProcess(settings, Broker.parse(broker), out, time_scale).run()
     except (BrokerError, StoreError) as error:
         fail(str(error))
 

@@ -58,6 +58,11 @@ from embevo.world.recording import Recording, buffers
 from embevo.world.season import COLLISIONS
 
 MONITOR_STATUS = f"{ROOT}/monitor/status"
+PROCESSES_NAME = "processes.json"
+"""In a process run's folder: the broker and the PID of each process it started."""
+ASK_AGAIN = 0.5
+"""Wall seconds after which the world sends a step's readings again to the robots that
+have not answered (a reading lost while the broker was away)."""
 MATING_DELAY = 0.5
 """Wall seconds between the end of a working season and the first STOP: every robot is
 waiting for STOP by then."""
@@ -198,12 +203,14 @@ class WorldProcess:
         start = time.monotonic()
         for t in range(steps):
             codes = world.read_sensors()[0]
-            for i in sorted(self.alive):
-                c.publish(senses_topic(i), Senses(t, int(codes[i - 1]), executed[i - 1],
-                                                  collided[i - 1], False, 0.0).pack(), qos=0)
+            ask = {i: Senses(t, int(codes[i - 1]), executed[i - 1], collided[i - 1], False,
+                             0.0).pack() for i in range(1, robots + 1)}
             until = start + (t + 1) * period if not self.lockstep else None
-            for i, command in self._commands(inbox, t, until).items():
+            for i, command in self._commands(c, inbox, t, ask, until).items():
                 commands[i - 1] = command
+            for r in range(robots):
+                if r + 1 not in self.alive:
+                    world.levels[0, r] = 0  # a dead robot's body stops where it is
             for r in range(robots):
                 world.tables[0, r, codes[r]] = commands[r]
             before = world.status[0, :, COLLISIONS].copy()
@@ -222,14 +229,24 @@ class WorldProcess:
             "distance": distance[0].tolist(),
             "command_steps": score[0, :, -(COMMAND_COUNT + 1):].tolist()}), qos=1)
 
-    def _commands(self, inbox: Inbox, t: int, until: float | None) -> dict[int, int]:
-        """The commands of step t that arrive (lock-step: from every live robot, or the
-        silent ones die; real time: by `until`)."""
+    def _commands(self, c: mqtt.Client, inbox: Inbox, t: int, ask: dict[int, bytes],
+                  until: float | None) -> dict[int, int]:
+        """Send step t's readings and gather the commands that come back (lock-step: from
+        every live robot, asking again every ASK_AGAIN s, a robot silent for `silence` s
+        being dead; real time: what arrives by `until`)."""
         answered: dict[int, int] = {}
         deadline = until if until is not None else time.monotonic() + self.silence
+        asked = 0.0
         while set(answered) < self.alive:
-            got = inbox.get(deadline - time.monotonic())
+            now = time.monotonic()
+            if now - asked >= ASK_AGAIN and (until is None or asked == 0.0):
+                for i in sorted(self.alive - set(answered)):
+                    c.publish(senses_topic(i), ask[i], qos=0)
+                asked = now
+            got = inbox.get(min(deadline, asked + ASK_AGAIN) - now)
             if got is None:
+                if time.monotonic() < deadline:
+                    continue
                 if until is None:
                     self.alive &= set(answered)
                 break
@@ -249,6 +266,7 @@ class MonitorProcess:
     config: Config
     broker: Broker
     out: Path
+    time_scale: float = 1.0
     silence: float = 10.0
 
     def run(self) -> int:
@@ -303,8 +321,8 @@ class MonitorProcess:
             if found and found[1].get("event") == "mated" and found[1].get("generation") == g:
                 mated[found[0]] = found[1]
         rows = [self._row(g, i, mated.get(i), season) for i in range(1, robots + 1)]
-        length = (frames[-1].time - frames[0].time + channel.airtime(len(frames[-1].data))
-                  if frames else 0.0)
+        length = ((frames[-1].time - frames[0].time) / self.time_scale
+                  + channel.airtime(len(frames[-1].data)) if frames else 0.0)
         damaged = sum(f.damaged for f in frames)
         store.write_generation(g, rows, [SeasonRecord(0, g, length, len(frames), 0, 0, damaged)],
                                frames, [], b"")
@@ -372,6 +390,15 @@ def own_broker(folder: Path):
         stop(process)
 
 
+def reachable(broker: Broker) -> None:
+    """A ProcessError unless something listens at the broker's address."""
+    try:
+        with socket.create_connection((broker.host, broker.port), timeout=5):
+            pass
+    except OSError as error:
+        raise ProcessError(f"no broker at {broker.url}: {error.strerror or error}") from None
+
+
 def stop(process: subprocess.Popen, grace: float = 5.0) -> None:
     """End a child process by its PID: politely, then for good."""
     if process.poll() is None:
@@ -390,6 +417,11 @@ def run_processes(config: Config, out: Path, broker: Broker | None = None,
     out = Path(out)
     refusal = f"{out} already holds a run; use --force to overwrite it"
     runfolder.check_new(out, STORE_NAME, force, refusal)
+    if broker is not None:
+        reachable(broker)
+    elif mosquitto_path() is None:
+        raise ProcessError("no --broker given and mosquitto is not installed "
+                           "(apt-get install mosquitto)")
     lock = runfolder.claim(out, STORE_NAME, force, refusal)
     try:
         runfolder.write_config(out, config, load_arena(
@@ -401,7 +433,8 @@ def run_processes(config: Config, out: Path, broker: Broker | None = None,
             python = [sys.executable, "-m", "embevo"]
             children: list[subprocess.Popen] = []
             stack.callback(lambda: [stop(p) for p in children])
-            monitor = subprocess.Popen([*python, "monitor", *common, "--out", str(out)])
+            monitor = subprocess.Popen([*python, "monitor", *common, "--out", str(out),
+                                        "--time-scale", str(time_scale)])
             children.append(monitor)
             epoch = str(time.time())
             for i in range(1, config.population.robots + 1):
@@ -411,6 +444,10 @@ def run_processes(config: Config, out: Path, broker: Broker | None = None,
             world = subprocess.Popen([*python, "world", *common, "--time-scale",
                                       str(time_scale), *([] if lockstep else ["--real-time"])])
             children.append(world)
+            (out / PROCESSES_NAME).write_text(json.dumps({
+                "broker": broker.url, "monitor": monitor.pid, "world": world.pid,
+                "robots": {str(i): p.pid for i, p in enumerate(children[1:-1], start=1)}},
+                indent=1))
             if world.wait() != 0:
                 raise ProcessError(f"the world process ended with exit code {world.returncode}")
             if monitor.wait(120) != 0:

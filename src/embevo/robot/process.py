@@ -140,6 +140,7 @@ def working_season(robot: Robot, body: BodyLink, supervisor: Supervisor, idle: f
     hello()
     silent_since = time.monotonic()
     started = False
+    last_step, last_command = -1, 0
     while True:
         try:
             data = body.inbox.get(timeout=HELLO_EVERY)
@@ -156,11 +157,17 @@ def working_season(robot: Robot, body: BodyLink, supervisor: Supervisor, idle: f
             senses = Senses.unpack(data)
         except struct.error:
             continue
+        if senses.step <= last_step:
+            if senses.step == last_step and not senses.last:
+                body.command(last_step, last_command)  # the world asks again: say it again
+            continue
+        last_step = senses.step
         if senses.executed != NONE:
             supervisor.step(senses.executed, moving(robot, senses.executed), senses.collided)
         if senses.last:
             return senses
-        body.command(senses.step, robot.command(senses.code))
+        last_command = robot.command(senses.code)
+        body.command(senses.step, last_command)
 
 
 def run_robot(robot: Robot, radio: MqttRadio, body: BodyLink, rules: FitnessRules,

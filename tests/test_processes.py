@@ -1,0 +1,165 @@
+"""The robots as separate processes over a real mosquitto: one world process, one monitor
+process and a process per robot that knows only its own sensors, motors and radio.
+
+The runs are Experiment 3 made short (5 s working seasons) in lock-step time, the radio
+at four times real time."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import threading
+import time
+
+import numpy as np
+import paho.mqtt.client as mqtt
+import pytest
+
+from embevo.experiment.config import load_config, parse_config
+from embevo.experiment.processes import PROCESSES_NAME, run_processes
+from embevo.experiment.runner import Run
+from embevo.monitor.store import STORE_NAME, Store
+from embevo.radio.mqtt import TOPIC
+from tests.brokerkit import running_broker
+from tests.test_radio_mqtt import garbage
+
+SCALE = 0.25
+COLUMNS = ("generation, robot, fitness, role, partner, chromosome, collisions, "
+           "round(distance, 9), steps_FF, steps_TRL, steps_RESCUE")
+
+
+def short(generations: int):
+    data = load_config("exp3").model_dump(mode="json")
+    data["experiment"]["generations"] = generations
+    data["season"]["seconds"] = 5.0
+    return parse_config(data)
+
+
+def rows(folder, where: str = "") -> list[tuple]:
+    store = Store.open_readonly(folder / STORE_NAME)
+    try:
+        return store.query(f"SELECT {COLUMNS} FROM robots WHERE replicate = 0 {where} "
+                           "ORDER BY generation, robot")
+    finally:
+        store.close()
+
+
+@pytest.fixture
+def broker(tmp_path):
+    with running_broker(tmp_path) as running:
+        yield running
+
+
+@pytest.fixture(scope="module")
+def in_process(tmp_path_factory):
+    out = tmp_path_factory.mktemp("inprocess") / "run"
+    run = Run.start(short(5), out)
+    run.run()
+    run.close()
+    return rows(out)
+
+
+def test_five_generations_over_mqtt_equal_the_in_process_run(tmp_path, broker, in_process):
+    """Same seed, lossless link, lock-step: the same fitness, breeding plans and
+    chromosomes (and collisions, distance and commands) as the run in one process."""
+    out = tmp_path / "processes"
+    assert run_processes(short(5), out, broker.broker, time_scale=SCALE) == 5
+    assert rows(out) == in_process
+    started = json.loads((out / PROCESSES_NAME).read_text())
+    assert sorted(started["robots"]) == [str(i) for i in range(1, 7)]
+
+
+def background(config, out, broker, **options) -> threading.Thread:
+    result = {}
+    thread = threading.Thread(target=lambda: result.setdefault(
+        "done", run_processes(config, out, broker, time_scale=SCALE, **options)))
+    thread.result = result
+    thread.start()
+    return thread
+
+
+def wait_for(check, timeout: float = 240.0) -> None:
+    deadline = time.monotonic() + timeout
+    while not check():
+        assert time.monotonic() < deadline, "timed out"
+        time.sleep(0.1)
+
+
+def recorded(out) -> int:
+    if not (out / STORE_NAME).is_file():
+        return 0
+    store = Store.open_readonly(out / STORE_NAME)
+    try:
+        return store.generations_done()
+    finally:
+        store.close()
+
+
+def test_a_killed_robot_process_is_survived_and_recorded_dead(tmp_path, broker, in_process):
+    out = tmp_path / "killed"
+    run = background(short(5), out, broker.broker)
+    wait_for(lambda: recorded(out) >= 1)
+    pids = json.loads((out / PROCESSES_NAME).read_text())
+    os.kill(pids["robots"]["3"], signal.SIGKILL)
+    run.join(600)
+    assert run.result.get("done") == 5
+    found = rows(out)
+    assert len(found) == 30 and found[:6] == in_process[:6]
+    killed_at = min(g for g, robot, *_ in found if robot == 3 and _[1] == "dead")
+    assert all(r[3] == "dead" for r in found if r[1] == 3 and r[0] >= killed_at)
+    others = [r for r in found if r[1] != 3 and r[0] >= killed_at]
+    assert len(others) == 5 * (5 - killed_at) and all(r[3] != "dead" for r in others)
+    after = [r for r in others if r[0] > killed_at]
+    assert after and all(r[3] in ("survive", "mate", "keep") for r in after)
+
+
+def test_the_broker_killed_and_restarted_mid_run(tmp_path, broker):
+    out = tmp_path / "restarted"
+    run = background(short(5), out, broker.broker)
+    wait_for(lambda: recorded(out) >= 2)
+    broker.stop()
+    time.sleep(1.5)
+    broker.start()
+    run.join(600)
+    assert run.result.get("done") == 5
+    found = rows(out)
+    keys = [(r[0], r[1]) for r in found]
+    assert keys == sorted(set(keys)) and len(keys) == 30
+    for r in found:
+        if r[3] != "dead":
+            bits = np.frombuffer(r[5], dtype=np.uint8)
+            assert len(bits) == 222 and set(np.unique(bits)) <= {0, 1}
+    assert sum(r[3] != "dead" for r in found if r[0] == 4) == 6
+
+
+def test_a_garbage_publisher_on_the_radio_changes_nothing(tmp_path, broker, in_process):
+    hostile = mqtt.Client(mqtt.CallbackAPIVersion.VERSION2, protocol=mqtt.MQTTv5)
+    hostile.connect(broker.broker.host, broker.broker.port)
+    hostile.loop_start()
+    junk = garbage(np.random.default_rng(3), 1)
+    stop = threading.Event()
+
+    def publish() -> None:
+        while not stop.is_set():
+            for data in junk[:-300]:
+                hostile.publish(TOPIC, data)
+            stop.wait(0.25)
+
+    flooding = threading.Thread(target=publish)
+    flooding.start()
+    try:
+        out = tmp_path / "garbage"
+        assert run_processes(short(3), out, broker.broker, time_scale=SCALE) == 3
+    finally:
+        stop.set()
+        flooding.join()
+        hostile.loop_stop()
+        hostile.disconnect()
+    assert rows(out) == in_process[:18]
+    store = Store.open_readonly(out / STORE_NAME)
+    try:
+        damaged = store.query("SELECT sum(frames_damaged) FROM seasons")[0][0]
+    finally:
+        store.close()
+    assert damaged > 0
