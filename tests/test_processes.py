@@ -9,6 +9,8 @@ from __future__ import annotations
 import json
 import os
 import signal
+import subprocess
+import sys
 import threading
 import time
 
@@ -17,11 +19,12 @@ import paho.mqtt.client as mqtt
 import pytest
 
 from embevo.experiment.config import load_config, parse_config
-from embevo.experiment.processes import PROCESSES_NAME, run_processes
+from embevo.experiment.processes import PROCESSES_NAME, run_processes, status_of, well_formed
 from embevo.experiment.runner import Run
 from embevo.monitor.store import STORE_NAME, Store
 from embevo.radio.mqtt import TOPIC
 from tests.brokerkit import running_broker
+from tests.clikit import embevo
 from tests.test_radio_mqtt import garbage
 
 SCALE = 0.25
@@ -163,3 +166,53 @@ def test_a_garbage_publisher_on_the_radio_changes_nothing(tmp_path, broker, in_p
     finally:
         store.close()
     assert damaged > 0
+
+
+@pytest.mark.parametrize("topic, payload", [
+    ("embevo/robot/x/status", b'{"event": "mated"}'),
+    ("embevo/robot/2/status", b"not json"),
+    ("embevo/robot/2/status", b"[1, 2]"),
+    ("embevo/robot/2/motors", b'{"event": "mated"}'),
+])
+def test_a_status_message_that_is_not_a_robot_report_is_ignored(topic, payload):
+    assert status_of(topic, payload) is None
+
+
+def test_a_mated_report_is_taken_only_whole():
+    whole = {"event": "mated", "generation": 0, "fitness": 4100, "score": 4100.0,
+             "role": "mate", "partner": 1, "chromosome": "0110", "mask": ""}
+    assert well_formed(whole)
+    for key, bad in (("fitness", "4100"), ("chromosome", "01x"), ("partner", "one"),
+                     ("role", None), ("mask", "2")):
+        assert not well_formed({**whole, key: bad})
+
+
+def test_a_robot_process_loads_no_world_experiment_or_monitor_code():
+    """What `run --processes` starts for each robot loads only the robot's own code, its
+    radio and the pure core."""
+    done = subprocess.run([sys.executable, "-c",
+                           "import embevo.robot.process, sys; print(sorted(m for m in "
+                           "sys.modules if m.startswith(('embevo.world', 'embevo.experiment',"
+                           " 'embevo.monitor', 'embevo.cli'))))"],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0 and done.stdout.strip() == "[]", done.stderr
+
+
+def test_bad_robot_and_process_options_are_one_line(tmp_path):
+    config = tmp_path / "c.toml"
+    config.write_text('extends = "exp3"\n')
+    for argv, words in ((["robot", "--id", "9", "--broker", "mqtt://127.0.0.1:1",
+                          "--config", config], "robots 1..6"),
+                        (["robot", "--id", "2", "--broker", "http://x", "--config", config],
+                         "expected mqtt://HOST:PORT"),
+                        (["run", "exp3", "--processes", "--broker", "mqtt://127.0.0.1:1",
+                          "--out", tmp_path / "never"], "no broker at")):
+        refused = embevo(*argv)
+        assert refused.code == 2 and words in refused.err_lines[-1]
+    assert not (tmp_path / "never").exists()
+    birth = tmp_path / "birth.json"
+    birth.write_text("{not json")
+    done = subprocess.run([sys.executable, "-m", "embevo.robot.process", "--birth", str(birth),
+                           "--broker", "mqtt://127.0.0.1:1"], capture_output=True, text=True,
+                          timeout=120)
+    assert done.returncode == 2 and "Traceback" not in done.stderr and "birth.json" in done.stderr

@@ -419,40 +419,34 @@ def robot(
     robot_id: Annotated[int, typer.Option("--id", help="This robot's id (1..robots).", min=1)],
     broker: Annotated[str, typer.Option(help="The MQTT broker, mqtt://HOST:PORT.")],
     config: Annotated[Path, typer.Option(help="The run's config (OUT/config.toml).")],
-    epoch: Annotated[float, typer.Option(help="The run's radio clock origin (wall time).")]
-    = 0.0,
+    epoch: Annotated[float | None, typer.Option(
+        help="The run's radio clock origin (wall time) [default: now].")] = None,
     time_scale: Annotated[float, typer.Option(help="Wall seconds per radio second.",
                                               min=0.01, max=100.0)] = 1.0,
-    loss: Annotated[float, typer.Option(help="Share of received frames lost.",
-                                        min=0.0, max=1.0)] = 0.0,
-    corruption: Annotated[float, typer.Option(help="Share of received frames damaged.",
-                                              min=0.0, max=1.0)] = 0.0,
+    loss: Annotated[float | None, typer.Option(
+        help="Share of received frames lost [default: the config's radio.loss].",
+        min=0.0, max=1.0)] = None,
+    corruption: Annotated[float | None, typer.Option(
+        help="Share of received frames damaged [default: the config's radio.corruption].",
+        min=0.0, max=1.0)] = None,
 ) -> None:
     """One robot of replicate 0 as its own process: its sensors and motors from the world
-    process, its radio on the broker (started by `embevo run --processes`)."""
-    from embevo.experiment.runner import channel, new_robot
-    from embevo.radio.mqtt import Broker, BrokerError, LinkFaults, MqttRadio
-    from embevo.robot.process import BodyLink, run_robot
-    from embevo.seeding import generator
+    process, its radio on the broker. (`embevo run --processes` starts each robot as
+    `python -m embevo.robot.process --birth FILE`, which loads nothing but the robot's own
+    code; this command is the same robot, born from the config.)"""
+    from embevo.experiment.processes import robot_birth
+    from embevo.radio.mqtt import Broker, BrokerError, LinkFaults
+    from embevo.robot.process import live
 
     settings = process_config(config)
     if robot_id > settings.population.robots:
         fail(f"--id {robot_id}: the team has robots 1..{settings.population.robots}")
+    faults = LinkFaults(settings.radio.loss if loss is None else loss,
+                        settings.radio.corruption if corruption is None else corruption)
     try:
-        address = Broker.parse(broker)
-        radio = MqttRadio(robot_id, address, channel(settings), time_scale,
-                          LinkFaults(loss, corruption),
-                          generator(settings.experiment.seed, 9, robot_id),
-                          epoch=epoch or None).open()
-        body = BodyLink(robot_id, address).open()
+        live(robot_birth(settings, robot_id), Broker.parse(broker), epoch, time_scale, faults)
     except BrokerError as error:
         fail(str(error))
-    try:
-        run_robot(new_robot(settings, 0, robot_id, radio), radio, body,
-                  settings.fitness.resolved(), settings.season.step)
-    finally:
-        body.close()
-        radio.close()
 
 
 @app.command()

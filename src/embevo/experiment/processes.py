@@ -14,7 +14,9 @@ the records, as the chapter's monitor PC did.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import json
+import os
 import queue
 import shutil
 import socket
@@ -32,8 +34,15 @@ from embevo import __version__
 from embevo.commands import COMMAND_COUNT
 from embevo.experiment import runfolder
 from embevo.experiment.config import Config
-from embevo.experiment.runner import mating_rules, network_spec, new_world
-from embevo.genome import ChromosomeLayout
+from embevo.experiment.runner import (
+    mating_rules,
+    network_spec,
+    new_robot,
+    new_world,
+    replicate_connectivity,
+    strategy_params,
+)
+from embevo.genome import MAX_SPEED_LEVEL, ChromosomeLayout
 from embevo.monitor.store import (
     STORE_NAME,
     FrameRecord,
@@ -74,8 +83,8 @@ class ProcessError(RuntimeError):
 
 def client(name: str, broker: Broker) -> mqtt.Client:
     """A connected paho client (its loop running), or a BrokerError."""
-    c = mqtt.Client(mqtt.CallbackAPIVersion.VERSION2, client_id=f"embevo-{name}-{id(name):x}",
-                    protocol=mqtt.MQTTv5)
+    c = mqtt.Client(mqtt.CallbackAPIVersion.VERSION2,
+                    client_id=f"embevo-{name}-{os.getpid()}", protocol=mqtt.MQTTv5)
     c.reconnect_delay_set(min_delay=1, max_delay=2)
     try:
         c.connect(broker.host, broker.port, keepalive=10)
@@ -120,10 +129,10 @@ def status_of(topic: str, payload: bytes) -> tuple[int, dict] | None:
     if len(parts) != 4 or parts[1] != "robot" or parts[3] != "status":
         return None
     try:
-        report = json.loads(payload)
-        return int(parts[2]), report if isinstance(report, dict) else None
+        robot, report = int(parts[2]), json.loads(payload)
     except (ValueError, TypeError):
         return None
+    return (robot, report) if isinstance(report, dict) else None
 
 
 @dataclass
@@ -179,8 +188,9 @@ class WorldProcess:
             found = got and status_of(*got)
             if found and found[1].get("event") == "ready" and found[1].get("generation") == g:
                 levels = found[1].get("levels")
-                if isinstance(levels, list) and len(levels) == 3:
-                    ready[found[0]] = tuple(int(v) for v in levels)
+                if isinstance(levels, list) and len(levels) == 3 and all(
+                        isinstance(v, int) and 0 <= v <= MAX_SPEED_LEVEL for v in levels):
+                    ready[found[0]] = tuple(levels)
         self.alive &= set(ready)
         return ready
 
@@ -318,7 +328,8 @@ class MonitorProcess:
                 self._ended = True  # the world is done; this last mating season goes on
                 continue
             found = status_of(topic, payload)
-            if found and found[1].get("event") == "mated" and found[1].get("generation") == g:
+            if found and found[1].get("event") == "mated" and found[1].get("generation") == g \
+                    and found[0] in alive and well_formed(found[1]):
                 mated[found[0]] = found[1]
         rows = [self._row(g, i, mated.get(i), season) for i in range(1, robots + 1)]
         length = ((frames[-1].time - frames[0].time) / self.time_scale
@@ -350,6 +361,48 @@ class MonitorProcess:
         return RobotRecord(0, g, i, int(report["fitness"]), float(report["score"]),
                            str(report["role"]), report.get("partner"), bits, mask, collisions,
                            distance, steps)
+
+
+def well_formed(report: dict) -> bool:
+    """A robot's `mated` report with every field the records need, of the right type."""
+    bits, mask = report.get("chromosome"), report.get("mask", "")
+    return (isinstance(report.get("fitness"), int)
+            and isinstance(report.get("score"), int | float)
+            and isinstance(report.get("role"), str)
+            and (report.get("partner") is None or isinstance(report.get("partner"), int))
+            and isinstance(bits, str) and set(bits) <= {"0", "1"}
+            and isinstance(mask, str) and set(mask) <= {"0", "1"})
+
+
+def robot_birth(config: Config, robot_id: int, b: int = 0) -> dict:
+    """What robot `robot_id` of replicate b is born with, as plain data for its own
+    process (`robot.process.robot_from_birth`): the runner's own robot, written down."""
+    robot = new_robot(config, b, robot_id, transport=None)
+    rules = robot.evolution.rules
+    spec = robot.navigation.spec
+    fitness = dataclasses.asdict(config.fitness.resolved())
+    for name in ("punished_commands", "streak_commands"):
+        fitness[name] = sorted(fitness[name])
+    e = config.evolution
+    return {
+        "robot": robot_id,
+        "network": {"groups": spec.groups, "neurons": spec.neurons, "inputs": spec.inputs},
+        "connectivity": replicate_connectivity(config, b).tolist(),
+        "chromosome": "".join(map(str, robot.chromosome.tolist())),
+        "speeds_evolved": robot.speeds_evolved,
+        "mating": {"robots": rules.robots, "selection": e.selection,
+                   "selection_params": strategy_params(config),
+                   "mutation_rate": rules.mutation_rate,
+                   "evolvable": "".join(str(int(v)) for v in rules.evolvable),
+                   "back_mutation": rules.back_mutation,
+                   "keeps_rate": rules.back_mutation_keeps_rate,
+                   "shared_seed": rules.shared_seed, "bit_rate": rules.channel.bit_rate,
+                   "bits_per_byte": rules.channel.bits_per_byte},
+        "rng_path": [config.experiment.seed, b, 4, robot_id],
+        "link_rng_path": [config.experiment.seed, b, 9, robot_id],
+        "radio": {"loss": config.radio.loss, "corruption": config.radio.corruption},
+        "fitness": fitness, "step_seconds": config.season.step,
+    }
 
 
 def mosquitto_path() -> str | None:
@@ -437,10 +490,15 @@ def run_processes(config: Config, out: Path, broker: Broker | None = None,
                                         "--time-scale", str(time_scale)])
             children.append(monitor)
             epoch = str(time.time())
+            births = out / "robots"
+            births.mkdir(exist_ok=True)
             for i in range(1, config.population.robots + 1):
+                birth = births / f"{i}.json"
+                birth.write_text(json.dumps(robot_birth(config, i)))
                 children.append(subprocess.Popen(
-                    [*python, "robot", "--id", str(i), *common, "--epoch", epoch,
-                     "--time-scale", str(time_scale)]))
+                    [sys.executable, "-m", "embevo.robot.process", "--birth", str(birth),
+                     "--broker", broker.url, "--epoch", epoch, "--time-scale",
+                     str(time_scale)]))
             world = subprocess.Popen([*python, "world", *common, "--time-scale",
                                       str(time_scale), *([] if lockstep else ["--real-time"])])
             children.append(world)

@@ -98,13 +98,19 @@ def network_spec(config: Config) -> NetworkSpec:
     return NetworkSpec(groups=n.groups, neurons=n.neurons, inputs=n.inputs)
 
 
+def strategy_params(config: Config) -> dict[str, int]:
+    """The parameters of the config's selection strategy (`selection.make_strategy`)."""
+    e = config.evolution
+    return {"inheritance": {"window": e.window},
+            "tournament": {"size": e.tournament_size}}.get(e.selection, {})
+
+
 def mating_rules(config: Config, replicate_seed: np.random.SeedSequence,
                  layout: ChromosomeLayout) -> MatingRules:
     e = config.evolution
-    params = {"inheritance": {"window": e.window}, "tournament": {"size": e.tournament_size}}
     return MatingRules(
         robots=config.population.robots,
-        strategy=make_strategy(e.selection, **params.get(e.selection, {})),
+        strategy=make_strategy(e.selection, **strategy_params(config)),
         mutation_rate=e.mutation_rate,
         evolvable=layout.evolvable_mask(e.regions),
         back_mutation=e.back_mutation,

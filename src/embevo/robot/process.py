@@ -14,20 +14,29 @@ monitor.
 
 from __future__ import annotations
 
+import argparse
 import json
 import queue
 import struct
+import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import numpy as np
 import paho.mqtt.client as mqtt
 
 from embevo.commands import TRAVEL_COMMANDS
 from embevo.fitness import FitnessRules
-from embevo.radio.mqtt import Broker, BrokerError, MqttRadio, drive, nodelay
+from embevo.radio.frames import Channel
+from embevo.radio.mqtt import Broker, BrokerError, LinkFaults, MqttRadio, drive, nodelay
+from embevo.radio.transport import Transport
+from embevo.ramnet import NetworkSpec
+from embevo.robot.evolution import MatingRules
 from embevo.robot.robot import Robot
 from embevo.robot.supervisor import Supervisor
+from embevo.seeding import generator
+from embevo.selection import make_strategy
 
 SENSES = struct.Struct(">IHBBBd")
 """World to robot, each control period: step, sensor code, the command the motors
@@ -170,6 +179,75 @@ def working_season(robot: Robot, body: BodyLink, supervisor: Supervisor, idle: f
         body.command(senses.step, last_command)
 
 
+def robot_from_birth(birth: dict, transport: Transport) -> Robot:
+    """The robot a birth record (`experiment.processes.robot_birth`) describes, on the
+    radio `transport`: its id, network and connectivity, its first chromosome, the
+    mating rules its population agreed on, and the path of its own random stream."""
+    spec = NetworkSpec(**birth["network"])
+    m = birth["mating"]
+    rules = MatingRules(
+        robots=m["robots"], strategy=make_strategy(m["selection"], **m["selection_params"]),
+        mutation_rate=m["mutation_rate"], evolvable=bits_of(m["evolvable"]).astype(bool),
+        back_mutation=m["back_mutation"], back_mutation_keeps_rate=m["keeps_rate"],
+        shared_seed=m["shared_seed"],
+        channel=Channel(bit_rate=m["bit_rate"], bits_per_byte=m["bits_per_byte"]))
+    return Robot(birth["robot"], spec, np.array(birth["connectivity"], dtype=np.int64), rules,
+                 bits_of(birth["chromosome"]), transport, generator(*birth["rng_path"]),
+                 speeds_evolved=birth["speeds_evolved"])
+
+
+def fitness_rules_of(birth: dict) -> FitnessRules:
+    data = dict(birth["fitness"])
+    for name in ("punished_commands", "streak_commands"):
+        data[name] = frozenset(data[name])
+    return FitnessRules(**data)
+
+
+def bits_of(text: str) -> np.ndarray:
+    """A bit string ("0110...") as a uint8 array; a ValueError for anything else."""
+    if not set(text) <= {"0", "1"}:
+        raise ValueError("a bit string holds only 0 and 1")
+    return np.frombuffer(text.encode(), dtype=np.uint8) - ord("0")
+
+
+def live(birth: dict, broker: Broker, epoch: float | None, time_scale: float,
+         faults: LinkFaults | None = None) -> int:
+    """Be born from `birth`, open the radio and the body link on `broker`, and live until
+    the world ends the run; the generations lived."""
+    radio_faults = faults or LinkFaults(birth["radio"]["loss"], birth["radio"]["corruption"])
+    radio = MqttRadio(birth["robot"], broker, Channel(bit_rate=birth["mating"]["bit_rate"]),
+                      time_scale, radio_faults, generator(*birth["link_rng_path"]),
+                      epoch=epoch).open()
+    body = BodyLink(birth["robot"], broker).open()
+    try:
+        return run_robot(robot_from_birth(birth, radio), radio, body, fitness_rules_of(birth),
+                         birth["step_seconds"])
+    finally:
+        body.close()
+        radio.close()
+
+
+def main(argv: list[str] | None = None) -> None:
+    """`python -m embevo.robot.process --birth FILE --broker URL`: one robot, with nothing
+    loaded but the robot's own code, its radio and the pure core."""
+    parser = argparse.ArgumentParser(prog="python -m embevo.robot.process",
+                                     description=main.__doc__)
+    parser.add_argument("--birth", required=True, help="the robot's birth record (JSON)")
+    parser.add_argument("--broker", required=True, help="mqtt://HOST:PORT")
+    parser.add_argument("--epoch", type=float, default=None, help="the run's clock origin")
+    parser.add_argument("--time-scale", type=float, default=1.0)
+    args = parser.parse_args(argv)
+    try:
+        with open(args.birth, encoding="utf-8") as file:
+            birth = json.load(file)
+        if args.time_scale <= 0:
+            raise ValueError(f"--time-scale must be positive, got {args.time_scale}")
+        live(birth, Broker.parse(args.broker), args.epoch, args.time_scale)
+    except (OSError, ValueError, KeyError, TypeError) as error:
+        sys.stderr.write(f"error: {args.birth}: {error}\n")
+        raise SystemExit(2) from None
+
+
 def run_robot(robot: Robot, radio: MqttRadio, body: BodyLink, rules: FitnessRules,
               step_seconds: float, idle: float = 60.0) -> int:
     """The robot's life until the world ends the run: generations lived."""
@@ -198,3 +276,7 @@ def run_robot(robot: Robot, radio: MqttRadio, body: BodyLink, rules: FitnessRule
         control.outcomes.clear()
         robot.reconfigure()
         generation += 1
+
+
+if __name__ == "__main__":
+    main()
