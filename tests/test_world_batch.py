@@ -1,10 +1,11 @@
+import numba
 import numpy as np
 import pytest
 
-from embevo.ramnet import NetworkSpec, compile_tables, connectivity_matrix
+from embevo.ramnet import Networks, NetworkSpec, compile_tables, connectivity_matrix
 from embevo.world import ArenaError, BatchWorld, SensorModel, load_arena
 from embevo.world.arena import arena_files, build_arena
-from embevo.world.recording import Recording
+from embevo.world.recording import Recording, buffers
 from tests.worldkit import EXP1
 
 SPEC = NetworkSpec()
@@ -153,3 +154,29 @@ def test_step_refuses_arrays_the_kernel_would_overrun():
         world.step(1, np.zeros((1, 2, 4), dtype=np.int64), np.zeros((1, 2)))
     with pytest.raises(ValueError, match="distance"):
         world.step(1, np.zeros((1, 2, 13), dtype=np.int64), np.zeros((2, 1)))
+
+
+def test_one_compiled_season_serves_every_batch_and_configuration():
+    """The season kernel is compiled for the types of its records: a world whose arrays
+    differed in type (read-only, another layout) by batch size or configuration would
+    compile a second kernel, seconds more on a cold cache."""
+    arena = load_arena("simple")
+    rng = np.random.default_rng(5)
+    connectivity = connectivity_matrix(SPEC, rng)
+    kinds = set()
+    for arenas in (1, 3):
+        bits = rng.integers(0, 2, size=(arenas, 6, SPEC.total_bits), dtype=np.uint8)
+        for how in ("networks", "tables", "restored"):
+            world = BatchWorld(arena, EXP1, arenas=arenas, seed=arenas)
+            if how == "tables":
+                world.configure(random_tables(rng, arenas * 6).reshape(arenas, 6, -1))
+            else:
+                world.configure(networks=Networks(SPEC, connectivity, bits))
+            if how == "restored":
+                world.restore(world.state())
+            for recording in (None, Recording(every=5, arenas=(arenas - 1,))):
+                score, distance = world.begin_season()
+                rec = buffers(recording, arenas, 6, 20)
+                kinds.add(tuple(numba.typeof(a) for a in world.kernel_arguments(score, distance,
+                                                                                rec)))
+    assert len(kinds) == 1

@@ -30,7 +30,6 @@ from embevo.world.season import (
     COLLISIONS,
     HELD_AND_RESCUE,
     STATUS_FIELDS,
-    run_arena_season,
     run_season,
     sense_all,
 )
@@ -165,7 +164,7 @@ class BatchWorld:
                                (*shape, spec.total_bits))
         self._words = adder_words(spec, bits.reshape(-1, spec.total_bits)).reshape(
             *shape, spec.neurons, spec.bits_per_neuron)
-        self._connectivity = np.ascontiguousarray(connectivity)
+        self._connectivity = np.array(connectivity, order="C")
         self._groups = spec.groups
         self.tables = np.full((*shape, CODE_COUNT), UNSEEN, dtype=np.uint8)
 
@@ -212,13 +211,18 @@ class BatchWorld:
         if distance.shape != shape or distance.dtype != np.float64:
             raise ValueError(f"distance must be float64 of shape {shape}, got "
                              f"{distance.dtype} {distance.shape}")
-        rec = rec if rec is not None else buffers(None, self.arenas, self.robots, steps)
+        run_season(steps, *self.kernel_arguments(score, distance, rec))
+
+    def kernel_arguments(self, score: np.ndarray, distance: np.ndarray, rec=None) -> tuple:
+        """The records the compiled season reads, after its step count. Their types are
+        the same whatever the batch size or the way the robots were configured, so that
+        one compiled kernel serves every world."""
+        rec = rec if rec is not None else buffers(None, self.arenas, self.robots, 0)
         population = Population(self.pose, self.status, score, distance, self.clock,
                                 self.tables, self.code_mask, self.speeds(), self.seeds,
                                 self._words, self._connectivity, self._groups)
-        kernel = run_season if self.arenas > 1 else run_arena_season
-        kernel(steps, population, self._geometry, self._senses, self._drive, self._params,
-               Recorder(*rec), self._scratch)
+        return (population, self._geometry, self._senses, self._drive, self._params,
+                Recorder(*rec), self._scratch)
 
     def read_sensors(self) -> np.ndarray:
         """The 16-line code each robot's sensor module reads now, (B, R)."""

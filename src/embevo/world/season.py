@@ -6,6 +6,7 @@ start rescues, and the supervisor scores the step."""
 from __future__ import annotations
 
 import math
+from concurrent.futures import ThreadPoolExecutor
 
 import numba
 import numpy as np
@@ -134,24 +135,31 @@ def _arena_season(b: int, steps: int, population: Population, geometry: Geometry
         population.clock[b] += 1
 
 
-@kernel(parallel=True)
 def run_season(steps: int, population: Population, geometry: Geometry, senses: Senses,
                drive: Drive, params: np.ndarray, recorder: Recorder, scratch: Scratch) -> None:
     """Step every arena `steps` control periods, arenas in parallel; state in place.
-    (Each arena is a call, not inlined: numba 0.68 loses the writes of a parallel loop
-    body that reads arrays out of a record itself. The index is made int64 so that
-    both kernels share one compiled arena season.)"""
-    for b in numba.prange(population.pose.shape[0]):
-        _arena_season(np.int64(b), steps, population, geometry, senses, drive, params, recorder,
-                      scratch)
 
+    Each arena is one call of the compiled arena season, which releases the GIL; the
+    arenas are cut into one run of consecutive arenas per thread (`numba.get_num_threads()`),
+    so that two threads never write next to each other (neighbouring arenas share cache
+    lines). One compiled kernel so serves every batch: a compiled parallel loop around it
+    would be a second kernel, compiled apart at as much cost again (8 to 12 s on a cold
+    cache). Arenas share nothing, so the order they run in changes nothing."""
+    arenas = population.pose.shape[0]
 
-def run_arena_season(steps: int, population: Population, geometry: Geometry, senses: Senses,
-                     drive: Drive, params: np.ndarray, recorder: Recorder,
-                     scratch: Scratch) -> None:
-    """`run_season` for a batch of one arena, on one thread: called straight from Python,
-    it needs no compiled loop of its own (each compiled layer costs its own compile)."""
-    _arena_season(0, steps, population, geometry, senses, drive, params, recorder, scratch)
+    def seasons_of(run: range) -> None:
+        for b in run:
+            _arena_season(b, steps, population, geometry, senses, drive, params, recorder,
+                          scratch)
+
+    threads = min(arenas, numba.get_num_threads())
+    if threads <= 1:
+        seasons_of(range(arenas))
+        return
+    runs = [range(arenas * t // threads, arenas * (t + 1) // threads) for t in range(threads)]
+    with ThreadPoolExecutor(threads, thread_name_prefix="embevo-arenas") as pool:
+        for _ in pool.map(seasons_of, runs):
+            pass
 
 
 @kernel()
