@@ -9,14 +9,14 @@ import numpy as np
 
 from embevo.world.clearance import clearance_at
 from embevo.world.geometry import cell_of, closest_on_segment, farther_than
-from embevo.world.kernel_data import Geometry, Scratch
+from embevo.world.kernel_data import Geometry, Scratch, kernel_part
 from embevo.world.neighbours import clear_robots, file_robots, neighbours
 
 SECTORS = 12
 SECTOR_WIDTH = 2 * math.pi / SECTORS
 
 
-@numba.njit(cache=True, error_model="numpy")
+@kernel_part()
 def sector_of(bearing: float) -> int:
     """The bumper sector (0 centred on the heading, counter-clockwise) of a bearing in rad."""
     return int(math.floor(bearing / SECTOR_WIDTH + 0.5)) % SECTORS
@@ -48,7 +48,7 @@ PASSES = 4
 """Most passes of pushing bodies apart in one step."""
 
 
-@numba.njit(cache=True, error_model="numpy", _nrt=False)
+@kernel_part(_nrt=False)
 def resolve_contacts(pose: np.ndarray, radius: float, geometry: Geometry,
                      scratch: Scratch) -> None:
     """Push every robot of one arena out of walls, obstacles and each other, in place.

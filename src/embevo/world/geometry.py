@@ -7,8 +7,10 @@ import math
 import numba
 import numpy as np
 
+from embevo.world.kernel_data import kernel_part
 
-@numba.njit(cache=True, error_model="numpy")
+
+@kernel_part()
 def closest_on_segment(px: float, py: float, ax: float, ay: float, bx: float, by: float):
     """The point of segment a-b closest to p."""
     ex, ey = bx - ax, by - ay
@@ -25,7 +27,7 @@ def segment_distance(px: float, py: float, ax: float, ay: float, bx: float, by: 
     return math.hypot(px - cx, py - cy)
 
 
-@numba.njit(cache=True, error_model="numpy")
+@kernel_part()
 def segment_distance2(px: float, py: float, ax: float, ay: float, bx: float,
                       by: float) -> float:
     """The square of `segment_distance`, for cheap comparisons with a margin."""
@@ -46,14 +48,14 @@ SQUARED_SLACK = 1e-12
 """Relative slack that keeps a squared-distance test on the safe side of its rounding."""
 
 
-@numba.njit(cache=True, error_model="numpy")
+@kernel_part()
 def farther_than(dx: float, dy: float, limit: float) -> bool:
     """Whether (dx, dy) is surely longer than `limit`: a cheap test before an exact one,
     wrong only by answering False for lengths within rounding of the limit."""
     return dx * dx + dy * dy > limit * limit * (1.0 + SQUARED_SLACK)
 
 
-@numba.njit(cache=True, error_model="numpy")
+@kernel_part()
 def ray_segment(ox: float, oy: float, dx: float, dy: float,
                 ax: float, ay: float, bx: float, by: float) -> float:
     """Distance along the unit ray o + t d to segment a-b; infinity when it misses."""
@@ -69,7 +71,7 @@ def ray_segment(ox: float, oy: float, dx: float, dy: float,
     return t
 
 
-@numba.njit(cache=True, error_model="numpy")
+@kernel_part()
 def ray_disc(ox: float, oy: float, dx: float, dy: float,
              cx: float, cy: float, r: float) -> float:
     """Distance along the unit ray o + t d to the edge of disc (c, r); infinity on a miss."""

@@ -153,3 +153,12 @@ def kernel(*, parallel: bool = False):
     release the GIL, so that a run records one generation while the next one works."""
     return numba.njit(cache=True, parallel=parallel, _nrt=False, error_model="numpy",
                       nogil=True)
+
+
+def kernel_part(**options):
+    """numba.njit for a compiled piece that only the kernels call: cached, and compiled
+    without numba's entry points from Python (its CPython and C wrappers), which would be
+    compiled for nothing and, for a piece that takes records, cost more to compile than
+    the piece itself."""
+    return numba.njit(cache=True, error_model="numpy", no_cpython_wrapper=True,
+                      no_cfunc_wrapper=True, **options)

@@ -7,11 +7,12 @@ import math
 import numba
 
 from embevo.commands import Command
+from embevo.world.kernel_data import kernel_part
 
 FF, TLS1, TRS1, TRS2, TLS2, TRL, TLL = (int(c) for c in Command)
 
 
-@numba.njit(cache=True, error_model="numpy")
+@kernel_part()
 def wheel_speeds(command: int, fast: float, medium: float):
     """(left, right) wheel velocities in m/s for a command.
 
@@ -39,7 +40,7 @@ def integrate(x: float, y: float, heading: float, left: float, right: float,
                             wheel_base, dt)
 
 
-@numba.njit(cache=True, error_model="numpy")
+@kernel_part()
 def integrate_facing(x: float, y: float, heading: float, cos_heading: float,
                      sin_heading: float, left: float, right: float, wheel_base: float,
                      dt: float):

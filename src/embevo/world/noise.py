@@ -11,12 +11,14 @@ import math
 import numba
 import numpy as np
 
+from embevo.world.kernel_data import kernel_part
+
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _MIX1 = np.uint64(0xBF58476D1CE4E5B9)
 _MIX2 = np.uint64(0x94D049BB133111EB)
 
 
-@numba.njit(cache=True, error_model="numpy")
+@kernel_part()
 def splitmix(z: np.uint64) -> np.uint64:
     """The splitmix64 finaliser: a bijective scramble of 64 bits."""
     z = z + _GOLDEN
@@ -37,7 +39,7 @@ def step_key(seed: np.uint64, clock: np.int64) -> np.uint64:
     return splitmix(seed ^ splitmix(np.uint64(clock)))
 
 
-@numba.njit(cache=True, error_model="numpy")
+@kernel_part()
 def keyed_uniform(key: np.uint64, robot: np.int64, channel: np.int64) -> float:
     """`uniform` from a step's key."""
     z = splitmix(key ^ np.uint64(robot * 64 + channel))

@@ -15,13 +15,13 @@ from __future__ import annotations
 
 import math
 
-import numba
+from embevo.world.kernel_data import kernel_part
 
 BACK_OFF_SECONDS = 0.3
 CLEAR_BEARING = 0.75 * math.pi
 
 
-@numba.njit(cache=True, error_model="numpy")
+@kernel_part()
 def rescue_plan(bearing: float, speed: float, wheel_base: float, dt: float, back_steps: int,
                 blocked: bool = False):
     """(drive direction, steps driving, turn direction, steps spinning) for a contact;

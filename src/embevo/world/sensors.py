@@ -24,7 +24,7 @@ from embevo.world.geometry import (
     ray_segment,
     segment_distance2,
 )
-from embevo.world.kernel_data import Geometry, Scratch, Senses
+from embevo.world.kernel_data import Geometry, Scratch, Senses, kernel_part
 from embevo.world.neighbours import neighbours
 from embevo.world.noise import NORMAL_BOUND, keyed_normal, keyed_normal_bound, keyed_uniform
 
@@ -47,7 +47,7 @@ def ray_offsets(angles: np.ndarray, beam: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(np.stack([np.cos(total), np.sin(total)], axis=1))
 
 
-@numba.njit(cache=True, error_model="numpy", _nrt=False)
+@kernel_part(_nrt=False)
 def _aim(c: float, s: float, offsets: np.ndarray, dirs_x: np.ndarray, dirs_y: np.ndarray,
          free: np.ndarray) -> None:
     """Point every ray of every beam, its offset (`ray_offsets`) turned by the heading
@@ -86,7 +86,7 @@ def sensor_code(pose: np.ndarray, r: int, radius: float, geometry: Geometry, sen
     reach2 = reach * reach * (1.0 + SQUARED_SLACK)
     free, dirs_x, dirs_y, near = scratch.free, scratch.dirs_x, scratch.dirs_y, scratch.near
     rays = free.shape[0]
-    aimed = False
+    aimed = np.bool_(False)  # a bool, not the literal False: one compile of _module_code
     if clearance_at(x, y, geometry) <= reach:
         segments, seg_start, seg_ids = geometry.segments, geometry.seg_start, geometry.seg_ids
         discs, disc_start, disc_ids = geometry.discs, geometry.disc_start, geometry.disc_ids
@@ -113,7 +113,7 @@ def sensor_code(pose: np.ndarray, r: int, radius: float, geometry: Geometry, sen
                         senses.false_rate, free, aimed, key)
 
 
-@numba.njit(cache=True, error_model="numpy", _nrt=False)
+@kernel_part(_nrt=False)
 def _module_code(r: int, radius: float, sensors: int, sensor_range: float, noise_sd: float,
                  false_rate: float, free: np.ndarray, aimed: bool, key: np.uint64) -> int:
     """The sensor module: each sensor's nearest echo over its rays (`free`, sensor by
