@@ -49,3 +49,14 @@ def test_an_unwritable_explicit_cache_dir_falls_back_too(tmp_path):
                           capture_output=True, text=True, timeout=60)
     assert done.returncode == 0, done.stderr
     assert "embevo-numba-" in done.stdout and "warning" in done.stderr
+
+
+def test_the_run_knows_whether_the_season_still_has_to_compile(tmp_path):
+    """`embevo run` says that the first season waits for numba when the cache for this
+    source does not hold the season yet; after one season it does."""
+    from embevo.fitness import rules_named
+    from embevo.world import BatchWorld, load_arena
+
+    assert not _numba_cache.season_compiled({"NUMBA_CACHE_DIR": str(tmp_path)})
+    BatchWorld(load_arena("simple"), rules_named("chapter-exp1"), arenas=1).working_season(0.05)
+    assert _numba_cache.season_compiled(dict(os.environ))

@@ -50,6 +50,18 @@ def writable(folder: Path) -> bool:
         return False
 
 
+SEASON_INDEX = "season._arena_season-*.nbi"
+"""numba's index file of the compiled working season, the kernel that takes longest."""
+
+
+def season_compiled(environ: dict[str, str]) -> bool:
+    """Whether numba's cache for this source already holds the working season (else the
+    first season waits for it to compile, several seconds)."""
+    folder = Path(environ["NUMBA_CACHE_DIR"]) if "NUMBA_CACHE_DIR" in environ \
+        else cache_dir(environ)
+    return folder.is_dir() and any(folder.rglob(SEASON_INDEX))
+
+
 def use_source_keyed_cache() -> None:
     """Point numba's cache at a folder for this exact source, or at a temporary folder
     when that one cannot be written."""

@@ -29,6 +29,7 @@ from rich.progress import (
 from rich.table import Table
 
 from embevo import __version__
+from embevo._numba_cache import season_compiled
 from embevo.experiment import runfolder
 from embevo.experiment.checkpoint import CheckpointError
 from embevo.experiment.config import (
@@ -251,6 +252,9 @@ def run(
     log(f"seed: {config.experiment.seed}")
     log(f"replicates: {config.experiment.replicates}")
     log(f"output: {target}")
+    if not season_compiled(dict(os.environ)):
+        log("compiling the world's kernels: the first run of this embevo takes about 10 s "
+            "more (numba caches them)")
     if not dashboard:
         carry_out(active)
         return
