@@ -148,7 +148,8 @@ class WorldProcess:
     alive: set[int] = field(default_factory=set)
 
     def run(self) -> int:
-        """Every generation of the config; the number run."""
+        """Every generation of the config, until no robot is left alive; the number of
+        working seasons run."""
         config = self.config
         robots = config.population.robots
         world = new_world(config, load_arena(config.world.arena, robots), [0])
@@ -159,12 +160,14 @@ class WorldProcess:
         self.alive = set(range(1, robots + 1))
         try:
             self._await_monitor(inbox)
+            done = 0
             for g in range(config.experiment.generations):
                 levels = self._await_ready(inbox, g)
                 if not self.alive:
                     break
                 self._working_season(c, inbox, world, levels)
-            return config.experiment.generations
+                done += 1
+            return done
         finally:
             c.publish(EVENTS, json.dumps({"event": "end"}), qos=1).wait_for_publish(5)
             c.disconnect()
