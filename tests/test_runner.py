@@ -1,6 +1,7 @@
 import signal
 import subprocess
 import sys
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -83,6 +84,39 @@ def test_replicate_b_does_not_depend_on_how_many_run(tmp_path):
     assert one.store.robot_rows(0) == three.store.robot_rows(0)
     for run in (one, three):
         run.close()
+
+
+def test_mating_while_other_arenas_still_run_changes_no_record(tmp_path):
+    """On two threads a replicate's mating season runs as soon as its own arena has
+    finished, while the others still run; on one thread everything runs in turn. The
+    records are the same, and the two ways were taken (the second thread really ran
+    arenas while the first replicates mated)."""
+    import numba
+
+    from embevo.world import season
+
+    config = small(replicates=5)
+    started = []
+    original = season.ArenaRuns._run
+
+    def noted(runs, run):
+        started.append((run.start, threading.current_thread().name))
+        original(runs, run)
+
+    season.ArenaRuns._run = noted
+    threads = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        run_to_end(config, tmp_path / "one")
+        numba.set_num_threads(2)
+        run_to_end(config, tmp_path / "two")
+    finally:
+        numba.set_num_threads(threads)
+        season.ArenaRuns._run = original
+    assert records(tmp_path / "one") == records(tmp_path / "two")
+    on_pool = {start for start, name in started if name.startswith("embevo-arenas")}
+    assert on_pool == {0, 2}
+    assert (0, threading.current_thread().name) in started
 
 
 def test_resume_in_process_after_any_generation_matches(tmp_path):
