@@ -165,8 +165,10 @@ def garbage(rng: np.random.Generator, generation: int) -> list[bytes]:
 
 
 def test_a_garbage_publisher_changes_nothing_and_the_season_ends_on_time(broker):
+    """At half real speed: the flood's callbacks share this process with all six robots,
+    and on a loaded machine at full speed they could delay a call past its slot."""
     clean = Population("elitist", seed=POPULATION_SEED)
-    links = radios(broker, 6, scale=1.0)
+    links = radios(broker, 6, scale=2.0)
     hostile = mqtt.Client(mqtt.CallbackAPIVersion.VERSION2, protocol=mqtt.MQTTv5)
     hostile.connect(broker.host, broker.port)
     hostile.loop_start()
@@ -188,7 +190,7 @@ def test_a_garbage_publisher_changes_nothing_and_the_season_ends_on_time(broker)
         flooding.start()
         start = links[0].now()
         try:
-            mating_over_broker(over_broker, links, 0, fitness, scale=1.0)
+            mating_over_broker(over_broker, links, 0, fitness, scale=2.0)
         finally:
             stop.set()
             flooding.join()

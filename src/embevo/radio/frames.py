@@ -165,16 +165,20 @@ def encode(frame: Frame) -> bytes:
     return head + CRC.pack(crc16(head))
 
 
+_GENERATION_BODIES = {FrameType.STOP: Stop, FrameType.START: Start,
+                      FrameType.EXPERIMENT_START: ExperimentStart}
+"""The bodies that carry only a generation number, by frame type."""
+
+
 def _body(kind: int, payload: bytes) -> Body:
     try:
         kind = FrameType(kind)
     except ValueError:
         raise FrameError(f"unknown frame type {kind}") from None
     try:
-        if kind in (FrameType.STOP, FrameType.START, FrameType.EXPERIMENT_START):
+        if kind in _GENERATION_BODIES:
             (g,) = _GEN.unpack(payload)
-            return {FrameType.STOP: Stop, FrameType.START: Start,
-                    FrameType.EXPERIMENT_START: ExperimentStart}[kind](g)
+            return _GENERATION_BODIES[kind](g)
         if kind == FrameType.MATING_CALL:
             robot, generation, fitness, score = _CALL.unpack(payload[: _CALL.size])
             return MatingCall(robot, generation, fitness, score,
@@ -212,13 +216,16 @@ def airtime(data: bytes | int, bit_rate: float = 1200.0, bits_per_byte: int = 10
     return size * bits_per_byte / bit_rate
 
 
+_FIXED_PAYLOAD = {FrameType.STOP: _GEN.size, FrameType.START: _GEN.size,
+                  FrameType.EXPERIMENT_START: _GEN.size, FrameType.EXPERIMENT_STOP: 0,
+                  FrameType.DONE: _DONE.size}
+
+
 def frame_size(kind: FrameType, chromosome_bits: int = 0) -> int:
     """Bytes on air of a frame of `kind` (a mating call carrying `chromosome_bits`)."""
-    payload = {FrameType.STOP: _GEN.size, FrameType.START: _GEN.size,
-               FrameType.EXPERIMENT_START: _GEN.size, FrameType.EXPERIMENT_STOP: 0,
-               FrameType.DONE: _DONE.size,
-               FrameType.MATING_CALL: _CALL.size + 2 + (chromosome_bits + 7) // 8}[kind]
-    return OVERHEAD + payload
+    if kind == FrameType.MATING_CALL:
+        return OVERHEAD + _CALL.size + 2 + (chromosome_bits + 7) // 8
+    return OVERHEAD + _FIXED_PAYLOAD[kind]
 
 
 @dataclass(frozen=True)

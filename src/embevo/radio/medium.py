@@ -186,7 +186,7 @@ class SimMedium:
 
     def _receive(self, node_id: int, tx: Transmission) -> None:
         c = self.config
-        lost, damaged, twice = self.rng.random(3)
+        lost, damaged, twice = self.rng.random(3).tolist()
         if lost < c.loss:
             self.stats.lost += 1
             return

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from enum import StrEnum
+from functools import cached_property
 
 import numpy as np
 
@@ -74,16 +75,16 @@ class MatingRules:
         size = frame_size(kind, len(self.evolvable))
         return self.turnaround + self.channel.airtime(size) + self.margin
 
-    @property
+    @cached_property
     def call_timeout(self) -> float:
         """How long a slot of the call round is waited for."""
         return self._slot(FrameType.MATING_CALL)
 
-    @property
+    @cached_property
     def done_timeout(self) -> float:
         return self._slot(FrameType.DONE)
 
-    @property
+    @cached_property
     def start_timeout(self) -> float:
         return self._slot(FrameType.START)
 
@@ -199,8 +200,10 @@ class EvolutionaryControl:
 
     @property
     def wake_at(self) -> float | None:
-        times = [t for t in (self._send_at, self._deadline) if t is not None]
-        return min(times) if times else None
+        send_at, deadline = self._send_at, self._deadline
+        if send_at is None or deadline is None:
+            return deadline if send_at is None else send_at
+        return min(send_at, deadline)
 
     # -- radio in --------------------------------------------------------------------
 
