@@ -1,7 +1,6 @@
 import signal
 import subprocess
 import sys
-import threading
 from pathlib import Path
 
 import numpy as np
@@ -86,24 +85,12 @@ def test_replicate_b_does_not_depend_on_how_many_run(tmp_path):
         run.close()
 
 
-def test_mating_while_other_arenas_still_run_changes_no_record(tmp_path):
-    """On two threads a replicate's mating season runs as soon as its own arena has
-    finished, while the others still run; on one thread everything runs in turn. The
-    records are the same, and the two ways were taken (the second thread really ran
-    arenas while the first replicates mated)."""
+def test_the_records_do_not_depend_on_how_many_threads_run_the_arenas(tmp_path):
+    """Arenas run in runs of consecutive arenas, one run per thread: on one thread or two
+    the records of a run of five replicates are the same."""
     import numba
 
-    from embevo.world import season
-
     config = small(replicates=5)
-    started = []
-    original = season.ArenaRuns._run
-
-    def noted(runs, run):
-        started.append((run.start, threading.current_thread().name))
-        original(runs, run)
-
-    season.ArenaRuns._run = noted
     threads = numba.get_num_threads()
     try:
         numba.set_num_threads(1)
@@ -112,11 +99,7 @@ def test_mating_while_other_arenas_still_run_changes_no_record(tmp_path):
         run_to_end(config, tmp_path / "two")
     finally:
         numba.set_num_threads(threads)
-        season.ArenaRuns._run = original
     assert records(tmp_path / "one") == records(tmp_path / "two")
-    on_pool = {start for start, name in started if name.startswith("embevo-arenas")}
-    assert on_pool == {0, 2}
-    assert (0, threading.current_thread().name) in started
 
 
 def test_resume_in_process_after_any_generation_matches(tmp_path):

@@ -46,7 +46,7 @@ from embevo.seeding import child, generator
 from embevo.selection import make_strategy
 from embevo.world import BatchWorld, SensorModel
 from embevo.world.arena import Arena, ArenaError, build_arena, load_arena
-from embevo.world.batch import SeasonResult, SeasonUnderWay
+from embevo.world.batch import SeasonResult
 from embevo.world.placement import NoRoomError
 from embevo.world.recording import Recording, Trajectory
 
@@ -202,10 +202,8 @@ def _default_provenance(config: Config) -> dict:
 
 
 PHASES = ("world", "tables", "mating", "records")
-"""Where a generation's time goes: waiting for the working seasons (the arenas run on
-their own threads, so a mating season overlaps the arenas still running), configuring
-every robot (its network and what the world memoises of it), mating seasons, and
-writing records and checkpoint. The phases add up to the run's time."""
+"""Where a generation's time goes: working seasons, configuring every robot (its network
+and what the world memoises of it), mating seasons, and writing records and checkpoint."""
 
 
 class Run:
@@ -352,22 +350,19 @@ class Run:
         clock = time.perf_counter()
         self._configure_robots(g)
         clock = self._lap("tables", clock)
-        under_way = self._working_season()
+        season = self._working_season()
+        clock = self._lap("world", clock)
         robots, seasons, frames, lengths = [], [], [], []
         for k, (b, rep) in enumerate(zip(self.ids, self.replicates, strict=True)):
-            under_way.wait_arena(k)
-            clock = self._lap("world", clock)
             evaluated = [r.chromosome.copy() for r in rep.robots]
-            length, fitness = self._mating_season(g, k, rep, under_way.live)
+            length, fitness = self._mating_season(g, k, rep, season)
             lengths.append(length)
             clock = self._lap("mating", clock)
             seasons.append(self._season_record(g, b, rep, length))
             frames += self._frame_records(g, b, rep)
             rep.medium.settle()
-            robots += self._robot_records(g, k, b, rep, under_way.live, fitness, evaluated)
+            robots += self._robot_records(g, k, b, rep, season, fitness, evaluated)
             clock = self._lap("records", clock)
-        season = under_way.result()
-        clock = self._lap("world", clock)
         world_state, states = self.world.state(), [rep.state() for rep in self.replicates]
         self.flush()
         self._pending = self._recorder.submit(self._record, g, robots, seasons, frames,
@@ -406,14 +401,12 @@ class Run:
         self.world.configure(enabled=np.array(enabled), levels=np.array(levels),
                              networks=networks)
 
-    def _working_season(self) -> SeasonUnderWay:
-        """The working season in every arena, recorded where the config asks, started:
-        each replicate's mating season runs as soon as its own arena has finished, while
-        the other arenas still run."""
+    def _working_season(self) -> SeasonResult:
+        """The working season in every arena, recorded where the config asks."""
         record = self.config.record
         watched = tuple(k for k, b in enumerate(self.ids) if b in record.trajectory_replicates)
         recording = Recording(record.trajectory_every, watched) if watched else None
-        return self.world.start_season(self.config.season.seconds, recording)
+        return self.world.working_season(self.config.season.seconds, recording)
 
     def _mating_season(self, g: int, k: int, rep: Replicate,
                        season: SeasonResult) -> tuple[float, dict[int, int]]:

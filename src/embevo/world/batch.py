@@ -30,10 +30,8 @@ from embevo.world.season import (
     COLLISIONS,
     HELD_AND_RESCUE,
     STATUS_FIELDS,
-    ArenaRuns,
     run_season,
     sense_all,
-    start_season,
 )
 from embevo.world.sensors import ray_offsets, sensing_reach
 
@@ -50,27 +48,6 @@ class SeasonResult:
     distance: np.ndarray
     command_steps: np.ndarray
     trajectory: Trajectory | None = None
-
-
-class SeasonUnderWay:
-    """A working season running in every arena (`BatchWorld.start_season`). `live`
-    holds the season's arrays as the arenas write them: arena k's rows are final once
-    `wait_arena(k)` has returned. `result()` waits for every arena and returns copies."""
-
-    def __init__(self, runs: ArenaRuns, live: SeasonResult,
-                 trajectory: Trajectory | None) -> None:
-        self._runs, self.live, self._trajectory = runs, live, trajectory
-
-    def wait_arena(self, k: int) -> None:
-        """Return once arena k has finished its season."""
-        self._runs.wait_arena(k)
-
-    def result(self) -> SeasonResult:
-        """The season's results, once every arena has finished."""
-        self._runs.wait()
-        live = self.live
-        return SeasonResult(live.fitness.copy(), live.collisions.copy(), live.distance,
-                            live.command_steps.copy(), self._trajectory)
 
 
 def arena_seeds(seed: Seed | Sequence[Seed], arenas: int) -> list[np.random.SeedSequence]:
@@ -203,19 +180,15 @@ class BatchWorld:
         Held commands and rescues left from the previous season are cleared (the robots
         stopped for the mating season); the bodies stay where they stopped.
         """
-        return self.start_season(seconds, record).result()
-
-    def start_season(self, seconds: float, record: Recording | None = None) -> SeasonUnderWay:
-        """`working_season`, started: the arenas run on their threads while the caller
-        goes on, and each arena's results can be read as soon as it has finished."""
         steps = int(round(seconds / self.step_seconds))
         score, distance = self.begin_season()
         rec = buffers(record, self.arenas, self.robots, steps)
-        runs = start_season(steps, *self.kernel_arguments(score, distance, rec))
-        live = SeasonResult(score[..., FITNESS], self.status[..., COLLISIONS], distance,
-                            score[..., COMMAND_STEPS:])
-        return SeasonUnderWay(runs, live, None if record is None else
-                              Trajectory(record.arenas, record.every, *rec[2:]))
+        self.step(steps, score, distance, rec)
+        trajectory = None
+        if record is not None:
+            trajectory = Trajectory(record.arenas, record.every, *rec[2:])
+        return SeasonResult(score[..., FITNESS].copy(), self.status[..., COLLISIONS].copy(),
+                            distance, score[..., COMMAND_STEPS:].copy(), trajectory)
 
     def begin_season(self) -> tuple[np.ndarray, np.ndarray]:
         """Clear what the last season left (held commands, rescues, the collision count:

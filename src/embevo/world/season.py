@@ -6,9 +6,7 @@ start rescues, and the supervisor scores the step."""
 from __future__ import annotations
 
 import math
-import threading
-from collections.abc import Callable
-from concurrent.futures import Future, ThreadPoolExecutor
+from concurrent.futures import ThreadPoolExecutor
 
 import numba
 import numpy as np
@@ -137,71 +135,31 @@ def _arena_season(b: int, steps: int, population: Population, geometry: Geometry
         population.clock[b] += 1
 
 
-class ArenaRuns:
-    """A working season under way in every arena of a batch: one run of consecutive
-    arenas per thread, so that two threads never write next to each other (neighbouring
-    arenas share cache lines). Each arena is one call of the compiled arena season, which
-    releases the GIL: the calling thread is free while the arenas run, and may use an
-    arena's results as soon as `wait_arena` says it has finished. One thread (or one
-    arena) runs everything before the constructor returns."""
-
-    def __init__(self, arenas: int, threads: int, season_of: Callable[[int], None]) -> None:
-        self._done = [threading.Event() for _ in range(arenas)]
-        self._season_of = season_of
-        self._futures: list[Future] = []
-        self._pool: ThreadPoolExecutor | None = None
-        if threads <= 1:
-            self._run(range(arenas))
-            return
-        self._pool = ThreadPoolExecutor(threads, thread_name_prefix="embevo-arenas")
-        self._futures = [self._pool.submit(self._run, range(arenas * t // threads,
-                                                            arenas * (t + 1) // threads))
-                         for t in range(threads)]
-
-    def _run(self, run: range) -> None:
-        for b in run:
-            self._season_of(b)
-            self._done[b].set()
-
-    def wait_arena(self, b: int) -> None:
-        """Return once arena b has finished (a thread that failed raises here)."""
-        while not self._done[b].wait(0.05):
-            for future in self._futures:
-                if future.done() and future.exception() is not None:
-                    raise future.exception()
-
-    def wait(self) -> None:
-        """Return once every arena has finished."""
-        if self._pool is None:
-            return
-        try:
-            for future in self._futures:
-                future.result()
-        finally:
-            self._pool.shutdown(wait=True)
-            self._pool = None
-
-
-def start_season(steps: int, population: Population, geometry: Geometry, senses: Senses,
-                 drive: Drive, params: np.ndarray, recorder: Recorder,
-                 scratch: Scratch) -> ArenaRuns:
-    """Start stepping every arena `steps` control periods, arenas in parallel on
-    `numba.get_num_threads()` threads; state in place. One compiled kernel so serves
-    every batch: a compiled parallel loop around it would be a second kernel, compiled
-    apart at as much cost again (8 to 12 s on a cold cache). Arenas share nothing, so
-    the order they run in changes nothing."""
-    arenas = population.pose.shape[0]
-
-    def season_of(b: int) -> None:
-        _arena_season(b, steps, population, geometry, senses, drive, params, recorder, scratch)
-
-    return ArenaRuns(arenas, min(arenas, numba.get_num_threads()), season_of)
-
-
 def run_season(steps: int, population: Population, geometry: Geometry, senses: Senses,
                drive: Drive, params: np.ndarray, recorder: Recorder, scratch: Scratch) -> None:
-    """`start_season`, returning when every arena has finished."""
-    start_season(steps, population, geometry, senses, drive, params, recorder, scratch).wait()
+    """Step every arena `steps` control periods, arenas in parallel; state in place.
+
+    Each arena is one call of the compiled arena season, which releases the GIL; the
+    arenas are cut into one run of consecutive arenas per thread (`numba.get_num_threads()`),
+    so that two threads never write next to each other (neighbouring arenas share cache
+    lines). One compiled kernel so serves every batch: a compiled parallel loop around it
+    would be a second kernel, compiled apart at as much cost again (8 to 12 s on a cold
+    cache). Arenas share nothing, so the order they run in changes nothing."""
+    arenas = population.pose.shape[0]
+
+    def seasons_of(run: range) -> None:
+        for b in run:
+            _arena_season(b, steps, population, geometry, senses, drive, params, recorder,
+                          scratch)
+
+    threads = min(arenas, numba.get_num_threads())
+    if threads <= 1:
+        seasons_of(range(arenas))
+        return
+    runs = [range(arenas * t // threads, arenas * (t + 1) // threads) for t in range(threads)]
+    with ThreadPoolExecutor(threads, thread_name_prefix="embevo-arenas") as pool:
+        for _ in pool.map(seasons_of, runs):
+            pass
 
 
 @kernel()
