@@ -61,7 +61,8 @@ def make_world(arenas: slice) -> tuple[BatchWorld, object]:
 
 
 def first_call() -> str:
-    """Seconds to the first season of one arena, then of two (the parallel kernel)."""
+    """Seconds to the first season of one arena, then more for two (arenas on threads,
+    the same compiled kernel: an older embevo compiled a parallel kernel here)."""
     times = []
     for arenas in (slice(0, 1), slice(0, 2)):
         start = time.perf_counter()

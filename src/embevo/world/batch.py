@@ -85,7 +85,8 @@ def arena_geometry(arena: Arena, reach: float, radius: float) -> Geometry:
 
 
 class BatchWorld:
-    """B arenas of the same layout, each with R robots, stepped in one compiled loop."""
+    """B arenas of the same layout, each with R robots, each arena stepped by one call of
+    the compiled season, arenas on threads."""
 
     def __init__(
         self,
