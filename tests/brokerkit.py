@@ -1,5 +1,6 @@
 """A real MQTT broker for the tests: Debian's mosquitto on 127.0.0.1 and a free port,
-started and stopped by PID (`make test` installs mosquitto with apt when it is missing)."""
+started and stopped by PID (`make test` installs mosquitto with apt when it is missing),
+and a hostile publisher that puts garbage on its radio channel."""
 
 from __future__ import annotations
 
@@ -7,11 +8,16 @@ import contextlib
 import shutil
 import socket
 import subprocess
+import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
 
-from embevo.radio.mqtt import Broker
+import numpy as np
+import paho.mqtt.client as mqtt
+
+from embevo.radio.frames import CRC, HEADER, Frame, MatingCall, Stop, crc16, encode
+from embevo.radio.mqtt import TOPIC, Broker
 
 
 def mosquitto() -> str:
@@ -62,3 +68,47 @@ def running_broker(folder: Path) -> Iterator[RunningBroker]:
         yield broker
     finally:
         broker.stop()
+
+
+def garbage(rng: np.random.Generator, generation: int) -> list[bytes]:
+    """What a broken or hostile publisher puts on the channel: random bytes, frames with a
+    valid CRC and a payload that does not parse, a mating call of the wrong length for a
+    real robot, and (last) a flood of 300 STOPs for a generation long gone."""
+    noise = [rng.integers(0, 256, int(n), dtype=np.uint8).tobytes()
+             for n in rng.integers(1, 80, 40)]
+    header = HEADER.pack(2, 3, 9000, 5)
+    bad_payload = header + b"\x01\x02\x03\x04\x05"
+    wrong_length = encode(Frame(3, 9001, MatingCall(3, generation, 4696, 4696.0,
+                                                    np.ones(10, dtype=np.uint8))))
+    flood = [encode(Frame(4, 9100 + k, Stop(generation + 50))) for k in range(300)]
+    return [*noise, bad_payload + CRC.pack(crc16(bad_payload)), wrong_length, *flood]
+
+
+@contextlib.contextmanager
+def hostile_publisher(broker: Broker, junk: list[bytes], flood_first: bool = False
+                      ) -> Iterator[None]:
+    """A publisher on the radio channel that, while the block runs, puts `junk` (a
+    `garbage` list) on it every 0.25 s; the 300 STOPs at its end are sent once, first,
+    when `flood_first`, and not at all otherwise."""
+    hostile = mqtt.Client(mqtt.CallbackAPIVersion.VERSION2, protocol=mqtt.MQTTv5)
+    hostile.connect(broker.host, broker.port)
+    hostile.loop_start()
+    stop = threading.Event()
+
+    def publish() -> None:
+        for data in junk[-300:] if flood_first else []:
+            hostile.publish(TOPIC, data)
+        while not stop.is_set():
+            for data in junk[:-300]:
+                hostile.publish(TOPIC, data)
+            stop.wait(0.25)
+
+    flooding = threading.Thread(target=publish)
+    flooding.start()
+    try:
+        yield
+    finally:
+        stop.set()
+        flooding.join()
+        hostile.loop_stop()
+        hostile.disconnect()

@@ -15,17 +15,14 @@ import threading
 import time
 
 import numpy as np
-import paho.mqtt.client as mqtt
 import pytest
 
 from embevo.experiment.config import load_config, parse_config
 from embevo.experiment.processes import PROCESSES_NAME, run_processes, status_of, well_formed
 from embevo.experiment.runner import Run
 from embevo.monitor.store import STORE_NAME, Store
-from embevo.radio.mqtt import TOPIC
-from tests.brokerkit import running_broker
-from tests.clikit import embevo
-from tests.test_radio_mqtt import garbage
+from tests.brokerkit import garbage, hostile_publisher, running_broker
+from tests.clikit import embevo, generations_done
 
 SCALE = 0.25
 COLUMNS = ("generation, robot, fitness, role, partner, chromosome, collisions, "
@@ -89,20 +86,10 @@ def wait_for(check, timeout: float = 240.0) -> None:
         time.sleep(0.1)
 
 
-def recorded(out) -> int:
-    if not (out / STORE_NAME).is_file():
-        return 0
-    store = Store.open_readonly(out / STORE_NAME)
-    try:
-        return store.generations_done()
-    finally:
-        store.close()
-
-
 def test_a_killed_robot_process_is_survived_and_recorded_dead(tmp_path, broker, in_process):
     out = tmp_path / "killed"
     run = background(short(5), out, broker.broker)
-    wait_for(lambda: recorded(out) >= 1)
+    wait_for(lambda: generations_done(out) >= 1)
     pids = json.loads((out / PROCESSES_NAME).read_text())
     os.kill(pids["robots"]["3"], signal.SIGKILL)
     run.join(600)
@@ -120,7 +107,7 @@ def test_a_killed_robot_process_is_survived_and_recorded_dead(tmp_path, broker, 
 def test_the_broker_killed_and_restarted_mid_run(tmp_path, broker):
     out = tmp_path / "restarted"
     run = background(short(5), out, broker.broker)
-    wait_for(lambda: recorded(out) >= 2)
+    wait_for(lambda: generations_done(out) >= 2)
     broker.stop()
     time.sleep(1.5)
     broker.start()
@@ -137,28 +124,9 @@ def test_the_broker_killed_and_restarted_mid_run(tmp_path, broker):
 
 
 def test_a_garbage_publisher_on_the_radio_changes_nothing(tmp_path, broker, in_process):
-    hostile = mqtt.Client(mqtt.CallbackAPIVersion.VERSION2, protocol=mqtt.MQTTv5)
-    hostile.connect(broker.broker.host, broker.broker.port)
-    hostile.loop_start()
-    junk = garbage(np.random.default_rng(3), 1)
-    stop = threading.Event()
-
-    def publish() -> None:
-        while not stop.is_set():
-            for data in junk[:-300]:
-                hostile.publish(TOPIC, data)
-            stop.wait(0.25)
-
-    flooding = threading.Thread(target=publish)
-    flooding.start()
-    try:
-        out = tmp_path / "garbage"
+    out = tmp_path / "garbage"
+    with hostile_publisher(broker.broker, garbage(np.random.default_rng(3), 1)):
         assert run_processes(short(3), out, broker.broker, time_scale=SCALE) == 3
-    finally:
-        stop.set()
-        flooding.join()
-        hostile.loop_stop()
-        hostile.disconnect()
     assert rows(out) == in_process[:18]
     store = Store.open_readonly(out / STORE_NAME)
     try:

@@ -8,13 +8,12 @@ import threading
 import time
 
 import numpy as np
-import paho.mqtt.client as mqtt
 import pytest
 
-from embevo.radio.frames import CRC, HEADER, Frame, MatingCall, Stop, crc16, decode, encode
+from embevo.radio.frames import Frame, Stop, decode, encode
 from embevo.radio.mqtt import TOPIC, Broker, BrokerError, LinkFaults, MqttRadio, drive
 from embevo.robot.evolution import EvolutionaryControl
-from tests.brokerkit import running_broker
+from tests.brokerkit import garbage, hostile_publisher, running_broker
 from tests.matingkit import Population
 
 POPULATION_SEED = 11
@@ -150,50 +149,17 @@ def test_mating_seasons_over_the_broker_equal_the_simulated_medium(broker):
             radio.close()
 
 
-def garbage(rng: np.random.Generator, generation: int) -> list[bytes]:
-    """What a broken or hostile publisher puts on the channel: random bytes, frames with a
-    valid CRC and a payload that does not parse, a mating call of the wrong length for a
-    real robot, and (last) a flood of 300 STOPs for a generation long gone."""
-    noise = [rng.integers(0, 256, int(n), dtype=np.uint8).tobytes()
-             for n in rng.integers(1, 80, 40)]
-    header = HEADER.pack(2, 3, 9000, 5)
-    bad_payload = header + b"\x01\x02\x03\x04\x05"
-    wrong_length = encode(Frame(3, 9001, MatingCall(3, generation, 4696, 4696.0,
-                                                    np.ones(10, dtype=np.uint8))))
-    flood = [encode(Frame(4, 9100 + k, Stop(generation + 50))) for k in range(300)]
-    return [*noise, bad_payload + CRC.pack(crc16(bad_payload)), wrong_length, *flood]
-
-
 def test_a_garbage_publisher_changes_nothing_and_the_season_ends_on_time(broker):
     """At half real speed: the flood's callbacks share this process with all six robots,
     and on a loaded machine at full speed they could delay a call past its slot."""
     clean = Population("elitist", seed=POPULATION_SEED)
     links = radios(broker, 6, scale=2.0)
-    hostile = mqtt.Client(mqtt.CallbackAPIVersion.VERSION2, protocol=mqtt.MQTTv5)
-    hostile.connect(broker.host, broker.port)
-    hostile.loop_start()
     try:
         over_broker = controls_like(clean, links)
         fitness, _ = clean.season()
-        junk = garbage(np.random.default_rng(5), 0)
-        stop = threading.Event()
-
-        def publish() -> None:
-            for data in junk[-300:]:
-                hostile.publish(TOPIC, data)
-            while not stop.is_set():
-                for data in junk[:-300]:
-                    hostile.publish(TOPIC, data)
-                stop.wait(0.25)
-
-        flooding = threading.Thread(target=publish)
-        flooding.start()
         start = links[0].now()
-        try:
+        with hostile_publisher(broker, garbage(np.random.default_rng(5), 0), flood_first=True):
             mating_over_broker(over_broker, links, 0, fitness, scale=2.0)
-        finally:
-            stop.set()
-            flooding.join()
         length = max(r.now() for r in links) - start
         for sim, real in zip(clean.controls, over_broker, strict=True):
             assert (sim.outcomes[-1].role, sim.outcomes[-1].partner, ()) == \
@@ -202,8 +168,6 @@ def test_a_garbage_publisher_changes_nothing_and_the_season_ends_on_time(broker)
             assert real.counters.damaged > 40
         assert length < over_broker[0].rules.longest_season()
     finally:
-        hostile.loop_stop()
-        hostile.disconnect()
         for radio in links:
             radio.close()
 

@@ -51,7 +51,7 @@ from embevo.monitor.store import (
     Store,
 )
 from embevo.radio.frames import Channel, FrameError, decode
-from embevo.radio.mqtt import TOPIC, Broker, BrokerError, nodelay
+from embevo.radio.mqtt import TOPIC, Broker, BrokerError, connect, nodelay
 from embevo.ramnet import CODE_COUNT
 from embevo.robot.process import (
     EVENTS,
@@ -86,12 +86,7 @@ def client(name: str, broker: Broker) -> mqtt.Client:
     c = mqtt.Client(mqtt.CallbackAPIVersion.VERSION2,
                     client_id=f"embevo-{name}-{os.getpid()}", protocol=mqtt.MQTTv5)
     c.reconnect_delay_set(min_delay=1, max_delay=2)
-    try:
-        c.connect(broker.host, broker.port, keepalive=10)
-        nodelay(c)
-    except OSError as error:
-        raise BrokerError(f"no broker at {broker.url}: {error.strerror or error}") from None
-    c.loop_start()
+    connect(c, broker)
     return c
 
 

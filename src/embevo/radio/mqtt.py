@@ -129,13 +129,7 @@ class MqttRadio:
 
     def open(self, timeout: float = 10.0) -> MqttRadio:
         """Connect and subscribe; returns once the channel is heard (or raises)."""
-        try:
-            self.client.connect(self.broker.host, self.broker.port, keepalive=10)
-            nodelay(self.client)
-        except OSError as error:
-            raise BrokerError(f"no broker at {self.broker.url}: {error.strerror or error}") \
-                from None
-        self.client.loop_start()
+        connect(self.client, self.broker)
         if not self.connected.wait(timeout):
             self.close()
             raise BrokerError(f"the broker at {self.broker.url} did not answer in {timeout} s")
@@ -225,6 +219,17 @@ def nodelay(client) -> None:
     if sock is not None:
         with contextlib.suppress(OSError):
             sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+
+
+def connect(client, broker: Broker) -> None:
+    """Connect `client` to `broker` (no Nagle) and start its network loop; a BrokerError
+    naming the broker when nothing answers there."""
+    try:
+        client.connect(broker.host, broker.port, keepalive=10)
+        nodelay(client)
+    except OSError as error:
+        raise BrokerError(f"no broker at {broker.url}: {error.strerror or error}") from None
+    client.loop_start()
 
 
 def drive(node: Node, radio: MqttRadio, until: Callable[[], bool], deadline: float) -> float:

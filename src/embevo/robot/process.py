@@ -29,7 +29,15 @@ import paho.mqtt.client as mqtt
 from embevo.commands import TRAVEL_COMMANDS
 from embevo.fitness import FitnessRules
 from embevo.radio.frames import Channel
-from embevo.radio.mqtt import Broker, BrokerError, LinkFaults, MqttRadio, drive, nodelay
+from embevo.radio.mqtt import (
+    Broker,
+    BrokerError,
+    LinkFaults,
+    MqttRadio,
+    connect,
+    drive,
+    nodelay,
+)
 from embevo.radio.transport import Transport
 from embevo.ramnet import NetworkSpec
 from embevo.robot.evolution import MatingRules
@@ -102,13 +110,7 @@ class BodyLink:
         self.client.reconnect_delay_set(min_delay=1, max_delay=2)
 
     def open(self, timeout: float = 10.0) -> BodyLink:
-        try:
-            self.client.connect(self.broker.host, self.broker.port, keepalive=10)
-            nodelay(self.client)
-        except OSError as error:
-            raise BrokerError(f"no broker at {self.broker.url}: {error.strerror or error}") \
-                from None
-        self.client.loop_start()
+        connect(self.client, self.broker)
         try:
             self.ready.get(timeout=timeout)
         except queue.Empty:
