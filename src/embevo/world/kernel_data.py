@@ -145,14 +145,14 @@ def scratch_row(scratch: Scratch, b: int) -> Scratch:
                    scratch.sin_h[b])
 
 
-def kernel(*, parallel: bool = False):
+def kernel():
     """numba.njit for the world's outer kernels: cached, and compiled without numba's
     reference counting (`_nrt=False`). The kernels allocate nothing (their arrays come
     in, `new_scratch`), and counting references to every array a record hands out costs
     more than the model's arithmetic: about twice the time of a working season. They
-    release the GIL, so that a run records one generation while the next one works."""
-    return numba.njit(cache=True, parallel=parallel, _nrt=False, error_model="numpy",
-                      nogil=True)
+    release the GIL, so that a run records one generation while the next one works, and
+    so that threads can step arenas side by side (`season.run_season`)."""
+    return numba.njit(cache=True, _nrt=False, error_model="numpy", nogil=True)
 
 
 def kernel_part(**options):

@@ -158,8 +158,7 @@ def run_season(steps: int, population: Population, geometry: Geometry, senses: S
         return
     runs = [range(arenas * t // threads, arenas * (t + 1) // threads) for t in range(threads)]
     with ThreadPoolExecutor(threads, thread_name_prefix="embevo-arenas") as pool:
-        for _ in pool.map(seasons_of, runs):
-            pass
+        list(pool.map(seasons_of, runs))
 
 
 @kernel()
