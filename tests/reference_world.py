@@ -46,10 +46,11 @@ def reference_code(pose, r, radius, offsets, rays, sensor_range, noise_sd, false
     x, y, heading = pose[r, 0], pose[r, 1], pose[r, 2]
     c, s = math.cos(heading), math.sin(heading)
     code = 0
-    for k in range(offsets.shape[0] // rays):
+    sensors = offsets.shape[1] // rays
+    for k in range(sensors):
         nearest = math.inf
         for m in range(rays):
-            ox, oy = offsets[k * rays + m, 0], offsets[k * rays + m, 1]
+            ox, oy = offsets[0, m * sensors + k], offsets[1, m * sensors + k]
             dx, dy = c * ox - s * oy, s * ox + c * oy
             for i in range(segments.shape[0]):
                 nearest = min(nearest, ray_segment(x, y, dx, dy, segments[i, 0],

@@ -5,7 +5,12 @@ import numpy as np
 import pytest
 
 from embevo.world import SensorModel
-from embevo.world.noise import keyed_normal, keyed_normal_bound, step_key
+from embevo.world.noise import (
+    keyed_normal,
+    keyed_normal_bound,
+    keyed_normal_may_reach,
+    step_key,
+)
 from tests.worldkit import open_arena, world_with
 
 WALL_X = 3.0
@@ -114,6 +119,28 @@ def test_a_noise_draws_bound_holds_and_is_tight_enough_to_skip_most_draws():
     assert abs(draws).max() > 4.0
     assert 0.95 < draws.std() < 1.05
     assert np.mean(bounds < 2.0) > 0.8
+
+
+@numba.njit(cache=True)
+def _may_reach(count: int, seed: int, scale: float, sizes: np.ndarray):
+    reach = np.zeros(count, dtype=np.bool_)
+    for i in range(count):
+        key = step_key(np.uint64(seed), np.int64(i // 64))
+        reach[i] = keyed_normal_may_reach(key, i % 64 // 8, i % 8, scale, sizes[i])
+    return reach
+
+
+def test_a_noise_draw_said_not_to_reach_a_size_never_does_and_most_far_sizes_are_ruled_out():
+    count, scale = 1_000_000, 0.005
+    draws = _draws_and_bounds(count, 11)[0]
+    sizes = scale * np.abs(np.random.default_rng(3).normal(0.0, 2.0, count))
+    sizes[:1000] = scale * np.abs(draws[:1000])
+    reach = _may_reach(count, 11, scale, sizes)
+    assert (np.abs(scale * draws)[~reach] < sizes[~reach]).all()
+    assert reach[:1000].all()
+    assert (np.abs(scale * draws) >= sizes).sum() > 100_000
+    far = sizes > 3.0 * scale
+    assert 0.9 < 1.0 - reach[far].mean() < 0.97
 
 
 def test_the_clearance_field_never_exceeds_the_true_clearance():

@@ -9,6 +9,7 @@ bytes raises `FrameError` and nothing else.
 from __future__ import annotations
 
 import binascii
+import functools
 import struct
 from dataclasses import dataclass, field
 from enum import IntEnum
@@ -136,7 +137,9 @@ def unpack_chromosome(data: bytes) -> np.ndarray:
     packed = data[2:]
     if len(packed) != (count + 7) // 8:
         raise FrameError(f"chromosome of {count} bits cannot be {len(packed)} bytes")
-    return np.unpackbits(np.frombuffer(packed, dtype=np.uint8))[:count].copy()
+    bits = np.unpackbits(np.frombuffer(packed, dtype=np.uint8))[:count].copy()
+    bits.flags.writeable = False
+    return bits
 
 
 _GEN = struct.Struct(">I")
@@ -196,8 +199,16 @@ def _body(kind: int, payload: bytes) -> Body:
 
 
 def decode(data: bytes) -> Frame:
-    """The frame in `data`; `FrameError` if the bytes are not exactly one valid frame."""
-    data = bytes(data)
+    """The frame in `data`; `FrameError` if the bytes are not exactly one valid frame.
+
+    Every robot in range hears each frame, and decoding is a function of the bytes alone,
+    so the same bytes are decoded once (the few last frames are kept; a chromosome a frame
+    carries is read-only, so that no receiver can change another's copy)."""
+    return _decoded(bytes(data))
+
+
+@functools.lru_cache(maxsize=64)
+def _decoded(data: bytes) -> Frame:
     if len(data) < OVERHEAD:
         raise FrameError(f"{len(data)} bytes is shorter than any frame")
     (crc,) = CRC.unpack(data[-CRC.size :])

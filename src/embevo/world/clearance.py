@@ -22,6 +22,9 @@ CLEARANCE_CELL = 0.025
 """Cell side of the field (m): a cell's bound is its centre's distance less 1.8 cm."""
 CLEARANCE_CAP = 1.0
 """Clearances are kept up to this (m); no reach of a robot comes near it."""
+CELL_ROUNDING = 1e-9
+"""Added to a cell's half-diagonal (m): a point that rounding files in a neighbouring cell
+(`geometry.cell_of` multiplies by the inverse of the side) is still bounded."""
 
 
 @dataclass(frozen=True)
@@ -44,7 +47,7 @@ def clearance_field(arena: Arena, cell: float = CLEARANCE_CELL,
     """The field of `arena`. Each obstacle updates only the cells within `cap` of its
     bounding box, so building costs the obstacles' area of influence, not the arena's."""
     nx, ny = math.ceil(arena.width / cell), math.ceil(arena.height / cell)
-    half_diagonal = cell * math.sqrt(2) / 2
+    half_diagonal = cell * math.sqrt(2) / 2 + CELL_ROUNDING
     lower = np.full((nx, ny), cap, dtype=np.float64)
     reach = cap + half_diagonal
 

@@ -39,8 +39,9 @@ def segment_distance2(px: float, py: float, ax: float, ay: float, bx: float,
 def cell_of(x: float, y: float, cell: float, nx: int, ny: int) -> int:
     """The index ix * ny + iy of the cell of side `cell` holding (x, y) in an nx x ny grid,
     clamped to the grid (every grid of the world is laid out so)."""
-    ix = min(nx - 1, max(0, int(x / cell)))
-    iy = min(ny - 1, max(0, int(y / cell)))
+    per_metre = 1.0 / cell
+    ix = min(nx - 1, max(0, int(x * per_metre)))
+    iy = min(ny - 1, max(0, int(y * per_metre)))
     return ix * ny + iy
 
 

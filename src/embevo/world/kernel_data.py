@@ -95,7 +95,8 @@ class Recorder(NamedTuple):
 
 class Scratch(NamedTuple):
     """Working arrays, one row per arena, made once with the world (`new_scratch`):
-    the robot grid's lists (`head` per cell, `next` per robot, `home` cell per robot), a
+    the robot grid's lists (`head` per cell, border included, `next` per robot, `home`
+    cell per robot), a
     neighbour list, the rays' free distances and directions, contact depths and angles,
     and the step's wheel speeds, commands, flags and each heading's cosine and sine."""
 
@@ -124,7 +125,7 @@ def new_scratch(arenas: int, robots: int, geometry: Geometry, senses: Senses) ->
     rays = senses.angles.shape[0] * senses.beam.shape[0]
     shape = (arenas, robots)
     return Scratch(
-        np.full((arenas, geometry.robot_nx * geometry.robot_ny), -1, dtype=np.int64),
+        np.full((arenas, (geometry.robot_nx + 2) * (geometry.robot_ny + 2)), -1, dtype=np.int64),
         np.full(shape, -1, dtype=np.int64), np.zeros(shape, dtype=np.int64),
         np.zeros(shape, dtype=np.int64), np.full((arenas, rays), np.inf),
         np.zeros((arenas, rays)), np.zeros((arenas, rays)), np.zeros(shape), np.zeros(shape),

@@ -7,6 +7,8 @@ work.)
 Robots are filed into cells of the robot grid (a linked list per cell); the robots near
 robot r are those filed in r's cell and the eight around it. Filing and clearing cost
 one operation per robot, so the cost per robot-step does not grow with the population.
+The grid's lists have a border of cells in which no robot is filed, so that every cell
+has eight around it: finding them needs neither a division nor a bounds test.
 """
 
 from __future__ import annotations
@@ -14,17 +16,20 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from embevo.world.geometry import cell_of
 from embevo.world.kernel_data import Geometry, Scratch
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
 def file_robots(pose: np.ndarray, geometry: Geometry, scratch: Scratch) -> None:
-    """File every robot of one arena (pose (R, 3)) into its cell."""
+    """File every robot of one arena (pose (R, 3)) into its cell (clamped to the grid,
+    as `geometry.cell_of` clamps; numbered with the border: (nx + 2) x (ny + 2) lists)."""
     head, next_, home = scratch.head, scratch.next, scratch.home
     cell, nx, ny = geometry.robot_cell, geometry.robot_nx, geometry.robot_ny
+    per_metre = 1.0 / cell
     for r in range(pose.shape[0]):
-        c = cell_of(pose[r, 0], pose[r, 1], cell, nx, ny)
+        ix = min(nx - 1, max(0, int(pose[r, 0] * per_metre))) + 1
+        iy = min(ny - 1, max(0, int(pose[r, 1] * per_metre))) + 1
+        c = ix * (ny + 2) + iy
         home[r] = c
         next_[r] = head[c]
         head[c] = r
@@ -44,13 +49,13 @@ def neighbours(r: int, above: bool, geometry: Geometry, scratch: Scratch) -> int
     other than r (only those numbered above r when `above`), in ascending order; return
     how many. Ascending order makes pairwise work run in the order all pairs would."""
     head, next_, near = scratch.head, scratch.next, scratch.near
-    nx, ny = geometry.robot_nx, geometry.robot_ny
+    stride = geometry.robot_ny + 2
     home = scratch.home[r]
-    ix, iy = home // ny, home % ny
     count = 0
-    for jx in range(max(0, ix - 1), min(nx, ix + 2)):
-        for jy in range(max(0, iy - 1), min(ny, iy + 2)):
-            q = head[jx * ny + jy]
+    for side in range(-1, 2):
+        below = home + side * stride - 1
+        for c in range(below, below + 3):
+            q = head[c]
             while q >= 0:
                 if q > r or (q != r and not above):
                     k = count

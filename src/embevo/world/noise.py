@@ -81,6 +81,22 @@ def keyed_normal_bound(key: np.uint64, robot: np.int64, channel: np.int64) -> fl
     return NORMAL_BOUNDS[int(u1 * NORMAL_BUCKETS)]
 
 
+NORMAL_REACH_SLACK = 1.0 + 1e-9
+"""Widens `keyed_normal_may_reach`'s bound past any rounding of the draw."""
+
+
+@numba.njit(cache=True, error_model="numpy")
+def keyed_normal_may_reach(key: np.uint64, robot: np.int64, channel: np.int64, scale: float,
+                           size: float) -> bool:
+    """Whether |scale * keyed_normal(key, robot, channel)| may reach `size`: False only
+    when it surely does not. Like `keyed_normal_bound`, from the first uniform alone, but
+    without a table or a logarithm, so that it compiles to vector code: the draw's size
+    is at most sqrt(-2 ln(1 - u1)), and -ln(1 - u) <= u (2 - u) / (2 (1 - u)) (term by
+    term of their series), so the test is scale^2 u1 (2 - u1) >= size^2 (1 - u1)."""
+    u1 = keyed_uniform(key, robot, 2 * channel)
+    return scale * scale * u1 * (2.0 - u1) * NORMAL_REACH_SLACK >= size * size * (1.0 - u1)
+
+
 @numba.njit(cache=True, error_model="numpy")
 def uniform(seed: np.uint64, clock: np.int64, robot: np.int64, channel: np.int64) -> float:
     """A uniform draw in [0, 1) for this arena, step, robot and channel."""

@@ -26,7 +26,13 @@ from embevo.world.geometry import (
 )
 from embevo.world.kernel_data import Geometry, Scratch, Senses, kernel_part
 from embevo.world.neighbours import neighbours
-from embevo.world.noise import NORMAL_BOUND, keyed_normal, keyed_normal_bound, keyed_uniform
+from embevo.world.noise import (
+    NORMAL_BOUND,
+    keyed_normal,
+    keyed_normal_bound,
+    keyed_normal_may_reach,
+    keyed_uniform,
+)
 
 REACH_MARGIN = 1e-9
 """Added to the reach so that rounding in a ray cast never drops an echo (m)."""
@@ -41,36 +47,34 @@ def sensing_reach(radius: float, sensor_range: float, noise_sd: float) -> float:
 
 
 def ray_offsets(angles: np.ndarray, beam: np.ndarray) -> np.ndarray:
-    """The unit direction of every ray in the robot's frame, (sensors * rays, 2): ray m
-    of sensor k at angle angles[k] + beam[m] from the heading."""
-    total = (np.asarray(angles)[:, None] + np.asarray(beam)[None, :]).ravel()
-    return np.ascontiguousarray(np.stack([np.cos(total), np.sin(total)], axis=1))
+    """The unit direction of every ray in the robot's frame, (2, rays * sensors): its x
+    components, then its y components, ray by ray: column m * sensors + k is ray m of
+    sensor k, at angle angles[k] + beam[m] from the heading (so that rays are aimed, and
+    each beam reduced to its nearest echo, with vector code)."""
+    total = (np.asarray(beam)[:, None] + np.asarray(angles)[None, :]).ravel()
+    return np.ascontiguousarray(np.stack([np.cos(total), np.sin(total)]))
 
 
-@kernel_part(_nrt=False)
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def _aim(c: float, s: float, offsets: np.ndarray, dirs_x: np.ndarray, dirs_y: np.ndarray,
          free: np.ndarray) -> None:
     """Point every ray of every beam, its offset (`ray_offsets`) turned by the heading
     (c, s: the heading's cosine and sine), and clear its free distance."""
-    for k in range(offsets.shape[0]):
-        dirs_x[k] = c * offsets[k, 0] - s * offsets[k, 1]
-        dirs_y[k] = s * offsets[k, 0] + c * offsets[k, 1]
+    for k in range(free.shape[0]):
+        dirs_x[k] = c * offsets[0, k] - s * offsets[1, k]
+        dirs_y[k] = s * offsets[0, k] + c * offsets[1, k]
         free[k] = math.inf
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
 def _echo_disc(x: float, y: float, cx: float, cy: float, cr: float, reach: float,
-               aimed: bool, c: float, s: float, offsets: np.ndarray, dirs_x: np.ndarray,
-               dirs_y: np.ndarray, free: np.ndarray) -> bool:
+               dirs_x: np.ndarray, dirs_y: np.ndarray, free: np.ndarray) -> None:
     """Shorten every ray's free distance to a disc (a cylinder or another robot) within
-    reach of (x, y), aiming the rays first if they are not yet; whether they are aimed."""
+    reach of (x, y)."""
     if farther_than(x - cx, y - cy, reach + cr):
-        return aimed
-    if not aimed:
-        _aim(c, s, offsets, dirs_x, dirs_y, free)
+        return
     for k in range(free.shape[0]):
         free[k] = min(free[k], ray_disc(x, y, dirs_x[k], dirs_y[k], cx, cy, cr))
-    return True
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
@@ -80,14 +84,18 @@ def sensor_code(pose: np.ndarray, r: int, radius: float, geometry: Geometry, sen
     bit 2k = sensor k within range, bit 2k+1 = within half the range. Each sensor sees
     the nearest echo over the rays of its beam; other robots reflect IR like obstacles.
     `key` is the step's noise key (`noise.step_key`); cos_h, sin_h the cosine and sine
-    of the robot's heading."""
+    of the robot's heading. Rays are aimed only when a wall, an obstacle or a robot may
+    be in reach: otherwise every ray is free, and the module is told so."""
     x, y = pose[r, 0], pose[r, 1]
-    reach, offsets = senses.reach, senses.offsets
-    reach2 = reach * reach * (1.0 + SQUARED_SLACK)
+    reach = senses.reach
     free, dirs_x, dirs_y, near = scratch.free, scratch.dirs_x, scratch.dirs_y, scratch.near
-    rays = free.shape[0]
-    aimed = np.bool_(False)  # a bool, not the literal False: one compile of _module_code
-    if clearance_at(x, y, geometry) <= reach:
+    arena_near = clearance_at(x, y, geometry) <= reach
+    robots_near = neighbours(r, False, geometry, scratch)
+    aimed = arena_near or robots_near > 0
+    if aimed:
+        _aim(cos_h, sin_h, senses.offsets, dirs_x, dirs_y, free)
+    if arena_near:
+        reach2 = reach * reach * (1.0 + SQUARED_SLACK)
         segments, seg_start, seg_ids = geometry.segments, geometry.seg_start, geometry.seg_ids
         discs, disc_start, disc_ids = geometry.discs, geometry.disc_start, geometry.disc_ids
         c = cell_of(x, y, geometry.cell, geometry.nx, geometry.ny)
@@ -96,19 +104,14 @@ def sensor_code(pose: np.ndarray, r: int, radius: float, geometry: Geometry, sen
             ax, ay, bx, by = segments[s, 0], segments[s, 1], segments[s, 2], segments[s, 3]
             if segment_distance2(x, y, ax, ay, bx, by) > reach2:
                 continue
-            if not aimed:
-                _aim(cos_h, sin_h, offsets, dirs_x, dirs_y, free)
-                aimed = True
-            for k in range(rays):
+            for k in range(free.shape[0]):
                 free[k] = min(free[k], ray_segment(x, y, dirs_x[k], dirs_y[k], ax, ay, bx, by))
         for n in range(disc_start[c], disc_start[c + 1]):
             d = disc_ids[n]
-            aimed = _echo_disc(x, y, discs[d, 0], discs[d, 1], discs[d, 2], reach, aimed,
-                               cos_h, sin_h, offsets, dirs_x, dirs_y, free)
-    for i in range(neighbours(r, False, geometry, scratch)):
+            _echo_disc(x, y, discs[d, 0], discs[d, 1], discs[d, 2], reach, dirs_x, dirs_y, free)
+    for i in range(robots_near):
         q = near[i]
-        aimed = _echo_disc(x, y, pose[q, 0], pose[q, 1], radius, reach, aimed,
-                           cos_h, sin_h, offsets, dirs_x, dirs_y, free)
+        _echo_disc(x, y, pose[q, 0], pose[q, 1], radius, reach, dirs_x, dirs_y, free)
     return _module_code(r, radius, senses.angles.shape[0], senses.range, senses.noise_sd,
                         senses.false_rate, free, aimed, key)
 
@@ -116,30 +119,62 @@ def sensor_code(pose: np.ndarray, r: int, radius: float, geometry: Geometry, sen
 @kernel_part(_nrt=False)
 def _module_code(r: int, radius: float, sensors: int, sensor_range: float, noise_sd: float,
                  false_rate: float, free: np.ndarray, aimed: bool, key: np.uint64) -> int:
-    """The sensor module: each sensor's nearest echo over its rays (`free`, sensor by
-    sensor), with noise and false readings, to two lines. A false reading replaces the
-    sensor's distance, so its noise is not drawn; nor is the noise of an echo too far for
-    any draw to bring it into range, nor a draw too small (by its bound) to move the
-    reading across either threshold: the lines are what the full draw would give."""
-    rays = free.shape[0] // sensors
+    """The sensor module: each sensor's nearest echo over its rays (`free`, ray by ray as
+    `ray_offsets` orders them, reduced in place to one per sensor; nothing is in reach
+    unless `aimed`), with noise and false readings, to two lines per sensor.
+
+    All sensors are read at once without a branch, so the loop compiles to vector code:
+    a sensor's lines are those of its echo as it is, unless its reading is false or its
+    noise may move it across a threshold (`noise.keyed_normal_may_reach`); those few are
+    read again one by one (`_sensor_lines`). The lines are what drawing every sensor's
+    noise would give."""
+    for m in range(1, free.shape[0] // sensors):
+        for k in range(sensors):
+            free[k] = min(free[k], free[m * sensors + k])
     audible = sensor_range + NORMAL_BOUND * noise_sd
+    drawn = noise_sd > 0.0
+    falsified = false_rate > 0.0
     code = 0
+    again = 0
     for k in range(sensors):
-        if false_rate > 0.0 and keyed_uniform(key, r, 32 + k) < false_rate:
-            distance = sensor_range * keyed_uniform(key, r, 48 + k)
-        elif aimed:
-            nearest = free[k * rays]
-            for m in range(1, rays):
-                nearest = min(nearest, free[k * rays + m])
-            distance = max(0.0, nearest - radius)
-            if noise_sd > 0.0 and distance < audible:
-                gap = min(abs(distance - sensor_range), abs(distance - 0.5 * sensor_range))
-                if noise_sd * keyed_normal_bound(key, r, k) >= gap * THRESHOLD_MARGIN:
-                    distance += noise_sd * keyed_normal(key, r, k)
-        else:
-            continue
-        if distance < sensor_range:
-            code |= 1 << (2 * k)
-            if distance < 0.5 * sensor_range:
-                code |= 1 << (2 * k + 1)
+        distance = max(0.0, free[k] - radius)
+        gap = min(abs(distance - sensor_range), abs(distance - 0.5 * sensor_range))
+        false = falsified & (keyed_uniform(key, r, 32 + k) < false_rate)
+        crossing = aimed & drawn & (distance < audible) & keyed_normal_may_reach(
+            key, r, k, noise_sd, gap * THRESHOLD_MARGIN)
+        plain = aimed & ~false & ~crossing
+        code |= (int(plain & (distance < sensor_range)) << (2 * k)) | (
+            int(plain & (distance < 0.5 * sensor_range)) << (2 * k + 1))
+        again |= int(false | crossing) << k
+    if again:
+        for k in range(sensors):
+            if (again >> k) & 1:
+                code |= _sensor_lines(k, r, radius, sensor_range, noise_sd, false_rate,
+                                      free[k], aimed, key)
     return code
+
+
+@kernel_part(_nrt=False)
+def _sensor_lines(k: int, r: int, radius: float, sensor_range: float, noise_sd: float,
+                  false_rate: float, nearest: float, aimed: bool, key: np.uint64) -> int:
+    """Sensor k's two lines, as bits of the module's code, from its nearest echo. A false
+    reading replaces the sensor's distance, so its noise is not drawn; nor is the noise of
+    an echo too far for any draw to bring it into range, nor a draw too small (by its
+    bound, `noise.keyed_normal_bound`) to move the reading across either threshold."""
+    if false_rate > 0.0 and keyed_uniform(key, r, 32 + k) < false_rate:
+        distance = sensor_range * keyed_uniform(key, r, 48 + k)
+    elif aimed:
+        distance = max(0.0, nearest - radius)
+        audible = sensor_range + NORMAL_BOUND * noise_sd
+        if noise_sd > 0.0 and distance < audible:
+            gap = min(abs(distance - sensor_range), abs(distance - 0.5 * sensor_range))
+            if noise_sd * keyed_normal_bound(key, r, k) >= gap * THRESHOLD_MARGIN:
+                distance += noise_sd * keyed_normal(key, r, k)
+    else:
+        return 0
+    lines = 0
+    if distance < sensor_range:
+        lines |= 1 << (2 * k)
+        if distance < 0.5 * sensor_range:
+            lines |= 1 << (2 * k + 1)
+    return lines
