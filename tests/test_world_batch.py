@@ -49,6 +49,25 @@ def test_same_seed_same_season_and_state_restores():
     np.testing.assert_array_equal(worlds[0].pose, worlds[1].pose)
 
 
+def test_a_world_restored_to_new_headings_senses_and_moves_as_a_fresh_one():
+    arena = load_arena("complex")
+    tables = random_tables(np.random.default_rng(5), 6)
+    used, fresh = (BatchWorld(arena, EXP1, seed=3, sensors=SensorModel(noise_sd=0.005))
+                   for _ in range(2))
+    for w in (used, fresh):
+        w.configure(tables)
+    used.working_season(5.0)
+    turned = used.state()
+    turned["pose"][..., 2] = np.remainder(turned["pose"][..., 2] + 2.0, 2 * np.pi) - np.pi
+    used.restore(turned)
+    fresh.restore(turned)
+    np.testing.assert_array_equal(used.read_sensors(), fresh.read_sensors())
+    again, first = used.working_season(5.0), fresh.working_season(5.0)
+    np.testing.assert_array_equal(used.pose, fresh.pose)
+    np.testing.assert_array_equal(again.fitness, first.fitness)
+    np.testing.assert_array_equal(again.distance, first.distance)
+
+
 def test_recording_follows_the_bodies():
     world = BatchWorld(load_arena("simple"), EXP1, arenas=3, seed=4)
     world.configure(random_tables(np.random.default_rng(3), 6))

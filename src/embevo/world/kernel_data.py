@@ -98,7 +98,8 @@ class Scratch(NamedTuple):
     the robot grid's lists (`head` per cell, border included, `next` per robot, `home`
     cell per robot), a
     neighbour list, the rays' free distances and directions, contact depths and angles,
-    and the step's wheel speeds, commands, flags and each heading's cosine and sine."""
+    and the step's wheel speeds, commands, flags and each heading's cosine and sine (of the
+    heading in `facing`, kept from step to step: NaN until worked out)."""
 
     head: np.ndarray
     next: np.ndarray
@@ -118,6 +119,7 @@ class Scratch(NamedTuple):
     before: np.ndarray
     cos_h: np.ndarray
     sin_h: np.ndarray
+    facing: np.ndarray
 
 
 def new_scratch(arenas: int, robots: int, geometry: Geometry, senses: Senses) -> Scratch:
@@ -132,7 +134,7 @@ def new_scratch(arenas: int, robots: int, geometry: Geometry, senses: Senses) ->
         np.zeros(shape, dtype=np.bool_), np.zeros(shape), np.zeros(shape),
         np.zeros(shape, dtype=np.int64), np.zeros(shape, dtype=np.bool_),
         np.zeros(shape, dtype=np.bool_), np.zeros((arenas, robots, 2)), np.zeros(shape),
-        np.zeros(shape))
+        np.zeros(shape), np.full(shape, np.nan))
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
@@ -143,7 +145,7 @@ def scratch_row(scratch: Scratch, b: int) -> Scratch:
                    scratch.contact_angle[b], scratch.touching[b], scratch.left[b],
                    scratch.right[b], scratch.command[b], scratch.rescuing[b],
                    scratch.driving[b], scratch.before[b], scratch.cos_h[b],
-                   scratch.sin_h[b])
+                   scratch.sin_h[b], scratch.facing[b])
 
 
 def kernel():

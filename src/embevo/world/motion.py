@@ -36,8 +36,9 @@ def wheel_speeds(command: int, fast: float, medium: float):
 def integrate(x: float, y: float, heading: float, left: float, right: float,
               wheel_base: float, dt: float):
     """The pose after dt s at constant wheel speeds (exact arc integration)."""
-    return integrate_facing(x, y, heading, math.cos(heading), math.sin(heading), left, right,
-                            wheel_base, dt)
+    x, y, heading, _, _, _ = integrate_facing(x, y, heading, math.cos(heading),
+                                              math.sin(heading), left, right, wheel_base, dt)
+    return x, y, heading
 
 
 @kernel_part()
@@ -45,13 +46,18 @@ def integrate_facing(x: float, y: float, heading: float, cos_heading: float,
                      sin_heading: float, left: float, right: float, wheel_base: float,
                      dt: float):
     """`integrate`, given the cosine and sine of the heading (which the sensors, aiming
-    their rays, have worked out already this step)."""
+    their rays, have worked out already this step); after the pose, the heading the robot
+    turned to before it is wrapped into (-pi, pi], with its cosine and sine: when the
+    wrapped heading is that same number, as it mostly is, the next step need not work
+    them out again."""
     v = 0.5 * (left + right)
     omega = (right - left) / wheel_base
     if abs(omega) < 1e-12:
-        return x + v * cos_heading * dt, y + v * sin_heading * dt, heading
-    new_heading = heading + omega * dt
+        return (x + v * cos_heading * dt, y + v * sin_heading * dt, heading, heading,
+                cos_heading, sin_heading)
+    turned = heading + omega * dt
+    cos_turned, sin_turned = math.cos(turned), math.sin(turned)
     radius = v / omega
-    x += radius * (math.sin(new_heading) - sin_heading)
-    y -= radius * (math.cos(new_heading) - cos_heading)
-    return x, y, math.atan2(math.sin(new_heading), math.cos(new_heading))
+    x += radius * (sin_turned - sin_heading)
+    y -= radius * (cos_turned - cos_heading)
+    return x, y, math.atan2(sin_turned, cos_turned), turned, cos_turned, sin_turned

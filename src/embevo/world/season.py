@@ -60,7 +60,7 @@ def _arena_season(b: int, steps: int, population: Population, geometry: Geometry
     left, right, command, rescuing = work.left, work.right, work.command, work.rescuing
     driving, touching, contact_angle, before = work.driving, work.touching, \
         work.contact_angle, work.before
-    cos_h, sin_h = work.cos_h, work.sin_h
+    cos_h, sin_h, facing = work.cos_h, work.sin_h, work.facing
     slot, every = recorder.slot[b], recorder.every
     rec_pose, rec_command, rec_code, rec_touching = recorder.pose, recorder.command, \
         recorder.code, recorder.touching
@@ -71,7 +71,9 @@ def _arena_season(b: int, steps: int, population: Population, geometry: Geometry
             st = status[b, r]
             rescuing[r] = st[DRIVE_LEFT] > 0 or st[TURN_LEFT] > 0
             driving[r] = st[DRIVE_LEFT] > 0
-            cos_h[r], sin_h[r] = math.cos(arena_pose[r, 2]), math.sin(arena_pose[r, 2])
+            if arena_pose[r, 2] != facing[r]:
+                facing[r] = arena_pose[r, 2]
+                cos_h[r], sin_h[r] = math.cos(facing[r]), math.sin(facing[r])
             if rescuing[r]:
                 command[r] = RESCUE
                 v = speeds[b, r, RESCUE_SPEED]
@@ -101,9 +103,10 @@ def _arena_season(b: int, steps: int, population: Population, geometry: Geometry
         clear_robots(robots, work)
         for r in range(robots):
             before[r, 0], before[r, 1] = arena_pose[r, 0], arena_pose[r, 1]
-            arena_pose[r, 0], arena_pose[r, 1], arena_pose[r, 2] = integrate_facing(
-                arena_pose[r, 0], arena_pose[r, 1], arena_pose[r, 2], cos_h[r], sin_h[r],
-                left[r], right[r], wheel_base, dt)
+            (arena_pose[r, 0], arena_pose[r, 1], arena_pose[r, 2], facing[r], cos_h[r],
+             sin_h[r]) = integrate_facing(arena_pose[r, 0], arena_pose[r, 1], arena_pose[r, 2],
+                                          cos_h[r], sin_h[r], left[r], right[r], wheel_base,
+                                          dt)
         resolve_contacts(arena_pose, radius, geometry, work)
         for r in range(robots):
             st = status[b, r]
