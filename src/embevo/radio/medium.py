@@ -85,6 +85,7 @@ class SimMedium:
         self.clock = start
         self.stats = MediumStats()
         self._nodes: dict[int, Node] = {}
+        self._ids: tuple[int, ...] = ()
         self._dead: dict[int, float] = {}
         self._listeners: list[Listener] = []
         self._events: list[tuple[float, int, Callable[[], None]]] = []
@@ -97,6 +98,7 @@ class SimMedium:
     def attach(self, node: Node) -> None:
         """Put `node` on the channel; it is woken by its own `wake_at`."""
         self._nodes[node.node_id] = node
+        self._ids = tuple(sorted(self._nodes))
         self._rearm(node.node_id)
 
     def wake(self, node_id: int) -> None:
@@ -143,8 +145,9 @@ class SimMedium:
         self._dead[node_id] = self.clock if at is None else at
 
     def alive(self, node_id: int, when: float | None = None) -> bool:
-        when = self.clock if when is None else when
-        return node_id not in self._dead or when < self._dead[node_id]
+        if node_id not in self._dead:
+            return True
+        return (self.clock if when is None else when) < self._dead[node_id]
 
     def schedule(self, when: float, action: Callable[[], None]) -> None:
         heapq.heappush(self._events, (when, next(self._order), action))
@@ -176,7 +179,7 @@ class SimMedium:
             self.stats.collided += 1
         for listener in self._listeners:
             listener(tx.data, tx.end, tx.collided)
-        for node_id in sorted(self._nodes):
+        for node_id in self._ids:
             if node_id == tx.sender or not self.alive(node_id, tx.end):
                 continue
             if tx.collided:
