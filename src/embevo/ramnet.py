@@ -183,20 +183,22 @@ def network_command(words: np.ndarray, connectivity: np.ndarray, groups: int,
     return _winner(total, groups)
 
 
-@numba.njit(cache=True, error_model="numpy")
-def _adder_words(bits: np.ndarray) -> np.ndarray:
-    words = np.zeros((bits.shape[0], bits.shape[2], bits.shape[3]), dtype=np.uint64)
+@numba.njit(cache=True, error_model="numpy", _nrt=False)
+def _pack_networks(bits: np.ndarray, words: np.ndarray) -> None:
+    """`_pack_adders` for each network of a stack, into `words` (allocated by the caller,
+    so that this compiles without numba's allocator)."""
     for p in range(bits.shape[0]):
         _pack_adders(bits[p], words[p])
-    return words
 
 
 def adder_words(spec: NetworkSpec, network_bits: np.ndarray) -> np.ndarray:
     """A stack of networks (P, total_bits) as packed adder words (P, neurons, 2**inputs),
     the form `network_command` reads."""
-    bits = np.asarray(network_bits, dtype=np.uint8)
-    return _adder_words(np.ascontiguousarray(
-        bits.reshape(-1, spec.groups, spec.neurons, spec.bits_per_neuron)))
+    bits = np.ascontiguousarray(np.asarray(network_bits, dtype=np.uint8).reshape(
+        -1, spec.groups, spec.neurons, spec.bits_per_neuron))
+    words = np.zeros((bits.shape[0], spec.neurons, spec.bits_per_neuron), dtype=np.uint64)
+    _pack_networks(bits, words)
+    return words
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
