@@ -256,8 +256,8 @@ class EvolutionaryControl:
             return
         if self.phase == Phase.WAIT_STOP:
             self.keeper = True
-            self._send(Stop(self.generation))
-            self._begin_calls(now, first_heard=0, after=self._airtime_of(Stop(self.generation)))
+            airtime = self._send(Stop(self.generation))
+            self._begin_calls(now, first_heard=0, after=airtime)
         elif self.phase in (Phase.CALLS, Phase.DONES):
             self._advance(now, heard=None)
         elif self.phase == Phase.WAIT_START:
@@ -311,8 +311,7 @@ class EvolutionaryControl:
         body, self._outbox = self._outbox, None
         if body is None:
             return
-        self._send(body)
-        end = now + self._airtime_of(body)
+        end = now + self._send(body)
         if isinstance(body, Start):
             self._finish()
             return
@@ -378,9 +377,9 @@ class EvolutionaryControl:
 
     # -- radio out -------------------------------------------------------------------
 
-    def _send(self, body: Body) -> None:
+    def _send(self, body: Body) -> float:
+        """Put `body` on air; the seconds it takes there."""
         self._seq = (self._seq + 1) & 0xFFFF
-        self.transport.send(encode(Frame(self.node_id, self._seq, body)))
-
-    def _airtime_of(self, body: Body) -> float:
-        return self.rules.channel.airtime(encode(Frame(self.node_id, 0, body)))
+        data = encode(Frame(self.node_id, self._seq, body))
+        self.transport.send(data)
+        return self.rules.channel.airtime(data)
