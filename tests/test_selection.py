@@ -1,12 +1,14 @@
 import numpy as np
 import pytest
 
+from embevo.seeding import generator
 from embevo.selection import (
     STRATEGIES,
     Inheritance,
     Role,
     make_strategy,
     plan_by_id,
+    shared_plan,
 )
 
 RNG = np.random.default_rng(0)
@@ -96,6 +98,19 @@ def test_tournament_of_size_two_picks_the_better_of_two():
 def test_plan_by_id_names_partners_by_robot_id():
     roles = plan_by_id(make_strategy("elitist"), [6, 2, 4], [1, 3, 2], [1, 3, 2], RNG)
     assert roles == {2: Role("survive"), 4: Role("mate", 2), 6: Role("mate", 2)}
+
+
+@pytest.mark.parametrize("name", ["tournament", "roulette"])
+def test_a_shared_plan_is_the_plan_of_a_fresh_shared_generator_and_read_only(name):
+    strategy = make_strategy(name)
+    ids, fitness, scores = (1, 2, 3, 4, 5, 6), (5, 9, 1, 7, 3, 9), (5.0, 9.0, 1.0, 7.0, 3.0, 9.0)
+    plans = {g: shared_plan(strategy, ids, fitness, scores, 77, g) for g in range(20)}
+    for g, shared in plans.items():
+        assert dict(shared) == plan_by_id(strategy, ids, fitness, scores, generator(77, g))
+        assert shared_plan(strategy, ids, fitness, scores, 77, g) is shared
+    assert len({tuple(p.items()) for p in plans.values()}) > 1
+    with pytest.raises(TypeError):
+        plans[0][1] = Role("survive")
 
 
 def test_registry_is_complete_and_rejects_unknown_names():

@@ -11,11 +11,15 @@ robot computing the plan from the same calls reaches the same plan.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+import functools
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from types import MappingProxyType
 from typing import Literal
 
 import numpy as np
+
+from embevo.seeding import generator
 
 RoleKind = Literal["survive", "mate", "copy"]
 
@@ -193,3 +197,15 @@ def plan_by_id(
         ordered_ids[i]: Role(role.kind, None if role.partner is None else ordered_ids[role.partner])
         for i, role in enumerate(plan)
     }
+
+
+@functools.lru_cache(maxsize=64)
+def shared_plan(strategy: Strategy, ids: tuple[int, ...], fitness: tuple[int, ...],
+                scores: tuple[float, ...], shared_seed: int,
+                generation: int) -> Mapping[int, Role]:
+    """The plan every robot works out alike from the calls it heard (`plan_by_id`, with
+    a generator all derive from the shared seed and the generation). A function of these
+    alone: robots that heard the same calls reach the same plan, so in one process it is
+    worked out once and shared, read-only."""
+    return MappingProxyType(plan_by_id(strategy, ids, fitness, scores,
+                                       generator(shared_seed, generation)))

@@ -8,7 +8,7 @@ A mating season, as this robot lives it:
    j - 1 (or its own call), and gives up on j when the slot times out. It sends its own
    call when its turn comes.
 3. When the last slot has passed it decides its role from the calls it heard, using the
-   population's selection strategy (`selection.plan_by_id`) with a generator every robot
+   population's selection strategy (`selection.shared_plan`) with a generator every robot
    derives alike from the shared seed and the generation. If it missed the call of a
    robot it believes alive (one it heard from last season), it cannot know its partner
    and keeps its chromosome (role "keep").
@@ -43,8 +43,7 @@ from embevo.radio.frames import (
     frame_size,
 )
 from embevo.radio.transport import Transport
-from embevo.seeding import generator
-from embevo.selection import Role, Strategy, plan_by_id
+from embevo.selection import Role, Strategy, shared_plan
 
 
 class Phase(StrEnum):
@@ -351,11 +350,13 @@ class EvolutionaryControl:
         if missed & self.known_alive:
             self.role = Role("keep")
         else:
-            ids = sorted({*self.calls, self.node_id})
-            fitness = [self.fitness if i == self.node_id else self.calls[i].fitness for i in ids]
-            scores = [self.score if i == self.node_id else self.calls[i].score for i in ids]
-            selection_rng = generator(self.rules.shared_seed, self.generation)
-            plan = plan_by_id(self.rules.strategy, ids, fitness, scores, selection_rng)
+            ids = tuple(sorted({*self.calls, self.node_id}))
+            fitness = tuple(self.fitness if i == self.node_id else self.calls[i].fitness
+                            for i in ids)
+            scores = tuple(self.score if i == self.node_id else self.calls[i].score
+                           for i in ids)
+            plan = shared_plan(self.rules.strategy, ids, fitness, scores,
+                               self.rules.shared_seed, self.generation)
             self.role = plan[self.node_id]
             self._reproduce()
         self.outcomes.append(SeasonOutcome(
