@@ -200,8 +200,10 @@ class EvolutionaryControl:
     @property
     def wake_at(self) -> float | None:
         send_at, deadline = self._send_at, self._deadline
-        if send_at is None or deadline is None:
-            return deadline if send_at is None else send_at
+        if send_at is None:
+            return deadline
+        if deadline is None:
+            return send_at
         return min(send_at, deadline)
 
     # -- radio in --------------------------------------------------------------------

@@ -96,10 +96,10 @@ class Recorder(NamedTuple):
 class Scratch(NamedTuple):
     """Working arrays, one row per arena, made once with the world (`new_scratch`):
     the robot grid's lists (`head` per cell, border included, `next` per robot, `home`
-    cell per robot), a
-    neighbour list, the rays' free distances and directions, contact depths and angles,
-    and the step's wheel speeds, commands, flags and each heading's cosine and sine (of the
-    heading in `facing`, kept from step to step: NaN until worked out)."""
+    cell per robot), a neighbour list, the rays' free distances and directions, contact
+    depths and angles, and the step's wheel speeds, commands, flags and each heading's
+    cosine and sine (of the heading in `facing`, kept from step to step: NaN until worked
+    out)."""
 
     head: np.ndarray
     next: np.ndarray
