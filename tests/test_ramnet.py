@@ -5,9 +5,11 @@ from embevo.ramnet import (
     ALL_CODES,
     PARALLEL_STACK,
     NetworkSpec,
+    adder_words,
     compile_tables,
     connectivity_matrix,
     evaluate,
+    network_command,
     train,
 )
 
@@ -43,6 +45,23 @@ def test_compiling_a_stack_equals_compiling_each(count):
     tables = compile_tables(spec, connectivity, stack)
     for p in range(count):
         np.testing.assert_array_equal(tables[p], compile_tables(spec, connectivity, stack[p]))
+
+
+@pytest.mark.parametrize("spec", SPECS, ids=lambda s: f"{s.groups}x{s.neurons}x{s.inputs}")
+def test_packed_adder_words_give_the_network_command_on_every_input(spec):
+    """The words the world reads a network by (`adder_words`, for `network_command`)
+    give the network's command table (equal to `evaluate`, above) on every code, for
+    each network of a stack."""
+    rng = np.random.default_rng(11)
+    connectivity = connectivity_matrix(spec, rng)
+    stack = (rng.random((3, spec.total_bits)) < rng.uniform(0.1, 0.9, (3, 1))).astype(np.uint8)
+    words = adder_words(spec, stack)
+    assert words.shape == (3, spec.neurons, spec.bits_per_neuron) and words.dtype == np.uint64
+    tables = compile_tables(spec, connectivity, stack)
+    for p in range(3):
+        commands = [network_command(words[p], connectivity, spec.groups, c) for c in
+                    range(ALL_CODES.size)]
+        np.testing.assert_array_equal(commands, tables[p])
 
 
 def test_ties_go_to_the_lowest_command():

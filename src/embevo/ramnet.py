@@ -163,7 +163,7 @@ def _winner(total: np.uint64, groups: int) -> int:
     """Winner-takes-all over the groups' counts packed in `total`, ties to the lowest."""
     best_group, best_count = 0, -1
     for g in range(groups):
-        count = int((total >> np.uint64(8 * g)) & np.uint64(0xFF))
+        count = np.int64((total >> np.uint64(8 * g)) & np.uint64(0xFF))
         if count > best_count:
             best_group, best_count = g, count
     return best_group
@@ -183,22 +183,16 @@ def network_command(words: np.ndarray, connectivity: np.ndarray, groups: int,
     return _winner(total, groups)
 
 
-@numba.njit(cache=True, error_model="numpy", _nrt=False)
-def _pack_networks(bits: np.ndarray, words: np.ndarray) -> None:
-    """`_pack_adders` for each network of a stack, into `words` (allocated by the caller,
-    so that this compiles without numba's allocator)."""
-    for p in range(bits.shape[0]):
-        _pack_adders(bits[p], words[p])
-
-
 def adder_words(spec: NetworkSpec, network_bits: np.ndarray) -> np.ndarray:
     """A stack of networks (P, total_bits) as packed adder words (P, neurons, 2**inputs),
-    the form `network_command` reads."""
-    bits = np.ascontiguousarray(np.asarray(network_bits, dtype=np.uint8).reshape(
-        -1, spec.groups, spec.neurons, spec.bits_per_neuron))
-    words = np.zeros((bits.shape[0], spec.neurons, spec.bits_per_neuron), dtype=np.uint64)
-    _pack_networks(bits, words)
-    return words
+    the form `network_command` reads: `_pack_adders` for each network. Worked out with
+    numpy, which gives the same words (each bit has a place of its own in a word, so
+    adding is or-ing) without a compiled piece to wait for on a cold cache."""
+    bits = np.asarray(network_bits, dtype=np.uint8).reshape(
+        -1, spec.groups, spec.neurons, spec.bits_per_neuron)
+    places = np.uint64(8) * np.arange(spec.groups, dtype=np.uint64)
+    return np.ascontiguousarray(
+        (bits.astype(np.uint64) << places[None, :, None, None]).sum(axis=1, dtype=np.uint64))
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")

@@ -19,7 +19,7 @@ SECTOR_WIDTH = 2 * math.pi / SECTORS
 @kernel_part()
 def sector_of(bearing: float) -> int:
     """The bumper sector (0 centred on the heading, counter-clockwise) of a bearing in rad."""
-    return int(math.floor(bearing / SECTOR_WIDTH + 0.5)) % SECTORS
+    return math.floor(bearing / SECTOR_WIDTH + 0.5) % SECTORS
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
@@ -33,8 +33,9 @@ def _push_out(pose, r, px, py, reach, tolerance, touching, depth, contact_angle)
     overlap = reach - dist
     if overlap > -tolerance:
         if dist > 0:
-            pose[r, 0] += dx / dist * max(overlap, 0.0)
-            pose[r, 1] += dy / dist * max(overlap, 0.0)
+            push = 0.0 if overlap < 0.0 else overlap
+            pose[r, 0] += dx / dist * push
+            pose[r, 1] += dy / dist * push
         touching[r] = True
         if overlap >= depth[r]:
             depth[r] = overlap
@@ -84,7 +85,7 @@ def resolve_contacts(pose: np.ndarray, radius: float, geometry: Geometry,
                 if overlap > -TOLERANCE:
                     pushed = pushed or overlap > 0.0
                     ux, uy = (dx / dist, dy / dist) if dist > 0 else (1.0, 0.0)
-                    push = 0.5 * max(overlap, 0.0)
+                    push = 0.5 * (0.0 if overlap < 0.0 else overlap)
                     pose[r, 0] -= ux * push
                     pose[r, 1] -= uy * push
                     pose[q, 0] += ux * push

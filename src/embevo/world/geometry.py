@@ -16,7 +16,8 @@ def closest_on_segment(px: float, py: float, ax: float, ay: float, bx: float, by
     ex, ey = bx - ax, by - ay
     length2 = ex * ex + ey * ey
     t = 0.0 if length2 == 0.0 else ((px - ax) * ex + (py - ay) * ey) / length2
-    t = min(1.0, max(0.0, t))
+    t = t if t > 0.0 else 0.0
+    t = t if t < 1.0 else 1.0
     return ax + t * ex, ay + t * ey
 
 
@@ -35,14 +36,21 @@ def segment_distance2(px: float, py: float, ax: float, ay: float, bx: float,
     return (px - cx) * (px - cx) + (py - cy) * (py - cy)
 
 
+@kernel_part()
+def axis_cell(v: float, per_metre: float, n: int) -> int:
+    """The cell along one axis holding coordinate v, cells `1 / per_metre` wide, clamped
+    to 0..n-1."""
+    i = np.int64(v * per_metre)
+    i = i if i > 0 else 0
+    return i if i < n - 1 else n - 1
+
+
 @numba.njit(cache=True, error_model="numpy")
 def cell_of(x: float, y: float, cell: float, nx: int, ny: int) -> int:
     """The index ix * ny + iy of the cell of side `cell` holding (x, y) in an nx x ny grid,
     clamped to the grid (every grid of the world is laid out so)."""
     per_metre = 1.0 / cell
-    ix = min(nx - 1, max(0, int(x * per_metre)))
-    iy = min(ny - 1, max(0, int(y * per_metre)))
-    return ix * ny + iy
+    return axis_cell(x, per_metre, nx) * ny + axis_cell(y, per_metre, ny)
 
 
 SQUARED_SLACK = 1e-12

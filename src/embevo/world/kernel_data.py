@@ -154,14 +154,17 @@ def kernel():
     in, `new_scratch`), and counting references to every array a record hands out costs
     more than the model's arithmetic: about twice the time of a working season. They
     release the GIL, so that a run records one generation while the next one works, and
-    so that threads can step arenas side by side (`season.run_season`)."""
-    return numba.njit(cache=True, _nrt=False, error_model="numpy", nogil=True)
+    so that threads can step arenas side by side (`season.run_season`). They are called
+    from Python only, so they are compiled without the C entry point (`no_cfunc_wrapper`)."""
+    return numba.njit(cache=True, _nrt=False, error_model="numpy", nogil=True,
+                      no_cfunc_wrapper=True)
 
 
 def kernel_part(**options):
     """numba.njit for a compiled piece that only the kernels call: cached, and compiled
     without numba's entry points from Python (its CPython and C wrappers), which would be
     compiled for nothing and, for a piece that takes records, cost more to compile than
-    the piece itself."""
+    the piece itself. Compiled code writes min, max and int of scalars as a conditional
+    and an np.int64 cast: numba compiles those builtins as functions of their own."""
     return numba.njit(cache=True, error_model="numpy", no_cpython_wrapper=True,
                       no_cfunc_wrapper=True, **options)

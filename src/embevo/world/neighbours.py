@@ -16,6 +16,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from embevo.world.geometry import axis_cell
 from embevo.world.kernel_data import Geometry, Scratch
 
 
@@ -27,8 +28,8 @@ def file_robots(pose: np.ndarray, geometry: Geometry, scratch: Scratch) -> None:
     cell, nx, ny = geometry.robot_cell, geometry.robot_nx, geometry.robot_ny
     per_metre = 1.0 / cell
     for r in range(pose.shape[0]):
-        ix = min(nx - 1, max(0, int(pose[r, 0] * per_metre))) + 1
-        iy = min(ny - 1, max(0, int(pose[r, 1] * per_metre))) + 1
+        ix = axis_cell(pose[r, 0], per_metre, nx) + 1
+        iy = axis_cell(pose[r, 1], per_metre, ny) + 1
         c = ix * (ny + 2) + iy
         home[r] = c
         next_[r] = head[c]

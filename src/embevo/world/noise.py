@@ -78,7 +78,7 @@ def keyed_normal_bound(key: np.uint64, robot: np.int64, channel: np.int64) -> fl
     cost of one hash: enough to tell, most of the time, that the draw cannot move a
     reading across a threshold, so that the draw itself (a log and a cosine) is skipped."""
     u1 = keyed_uniform(key, robot, 2 * channel)
-    return NORMAL_BOUNDS[int(u1 * NORMAL_BUCKETS)]
+    return NORMAL_BOUNDS[np.int64(u1 * NORMAL_BUCKETS)]
 
 
 NORMAL_REACH_SLACK = 1.0 + 1e-9

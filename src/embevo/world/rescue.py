@@ -30,8 +30,9 @@ def rescue_plan(bearing: float, speed: float, wheel_base: float, dt: float, back
         return 1, 0, 1, 0
     drive = -1 if abs(bearing) < 0.5 * math.pi else 1
     turn = -1 if bearing > 0.0 else 1
-    angle = max(0.0, CLEAR_BEARING - abs(bearing))
+    angle = CLEAR_BEARING - abs(bearing)
+    angle = angle if angle > 0.0 else 0.0
     if blocked:
-        back_steps, angle = 0, max(0.5 * math.pi, angle)
+        back_steps, angle = 0, angle if angle > 0.5 * math.pi else 0.5 * math.pi
     spin_rate = 2.0 * speed / wheel_base
-    return drive, back_steps, turn, int(math.ceil(angle / (spin_rate * dt) - 1e-9))
+    return drive, back_steps, turn, math.ceil(angle / (spin_rate * dt) - 1e-9)

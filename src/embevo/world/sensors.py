@@ -74,7 +74,8 @@ def _echo_disc(x: float, y: float, cx: float, cy: float, cr: float, reach: float
     if farther_than(x - cx, y - cy, reach + cr):
         return
     for k in range(free.shape[0]):
-        free[k] = min(free[k], ray_disc(x, y, dirs_x[k], dirs_y[k], cx, cy, cr))
+        echo = ray_disc(x, y, dirs_x[k], dirs_y[k], cx, cy, cr)
+        free[k] = echo if echo < free[k] else free[k]
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
@@ -105,7 +106,8 @@ def sensor_code(pose: np.ndarray, r: int, radius: float, geometry: Geometry, sen
             if segment_distance2(x, y, ax, ay, bx, by) > reach2:
                 continue
             for k in range(free.shape[0]):
-                free[k] = min(free[k], ray_segment(x, y, dirs_x[k], dirs_y[k], ax, ay, bx, by))
+                echo = ray_segment(x, y, dirs_x[k], dirs_y[k], ax, ay, bx, by)
+                free[k] = echo if echo < free[k] else free[k]
         for n in range(disc_start[c], disc_start[c + 1]):
             d = disc_ids[n]
             _echo_disc(x, y, discs[d, 0], discs[d, 1], discs[d, 2], reach, dirs_x, dirs_y, free)
@@ -114,6 +116,14 @@ def sensor_code(pose: np.ndarray, r: int, radius: float, geometry: Geometry, sen
         _echo_disc(x, y, pose[q, 0], pose[q, 1], radius, reach, dirs_x, dirs_y, free)
     return _module_code(r, radius, senses.angles.shape[0], senses.range, senses.noise_sd,
                         senses.false_rate, free, aimed, key)
+
+
+@kernel_part()
+def _gap(distance: float, sensor_range: float) -> float:
+    """How far a reading is from the nearer of the module's two thresholds (the range and
+    half of it)."""
+    to_range, to_half = abs(distance - sensor_range), abs(distance - 0.5 * sensor_range)
+    return to_half if to_half < to_range else to_range
 
 
 @kernel_part(_nrt=False)
@@ -130,22 +140,24 @@ def _module_code(r: int, radius: float, sensors: int, sensor_range: float, noise
     noise would give."""
     for m in range(1, free.shape[0] // sensors):
         for k in range(sensors):
-            free[k] = min(free[k], free[m * sensors + k])
+            echo = free[m * sensors + k]
+            free[k] = echo if echo < free[k] else free[k]
     audible = sensor_range + NORMAL_BOUND * noise_sd
     drawn = noise_sd > 0.0
     falsified = false_rate > 0.0
     code = 0
     again = 0
     for k in range(sensors):
-        distance = max(0.0, free[k] - radius)
-        gap = min(abs(distance - sensor_range), abs(distance - 0.5 * sensor_range))
+        distance = free[k] - radius
+        distance = distance if distance > 0.0 else 0.0
+        gap = _gap(distance, sensor_range)
         false = falsified & (keyed_uniform(key, r, 32 + k) < false_rate)
         crossing = aimed & drawn & (distance < audible) & keyed_normal_may_reach(
             key, r, k, noise_sd, gap * THRESHOLD_MARGIN)
         plain = aimed & ~false & ~crossing
-        code |= (int(plain & (distance < sensor_range)) << (2 * k)) | (
-            int(plain & (distance < 0.5 * sensor_range)) << (2 * k + 1))
-        again |= int(false | crossing) << k
+        code |= (np.int64(plain & (distance < sensor_range)) << (2 * k)) | (
+            np.int64(plain & (distance < 0.5 * sensor_range)) << (2 * k + 1))
+        again |= np.int64(false | crossing) << k
     if again:
         for k in range(sensors):
             if (again >> k) & 1:
@@ -164,10 +176,11 @@ def _sensor_lines(k: int, r: int, radius: float, sensor_range: float, noise_sd: 
     if false_rate > 0.0 and keyed_uniform(key, r, 32 + k) < false_rate:
         distance = sensor_range * keyed_uniform(key, r, 48 + k)
     elif aimed:
-        distance = max(0.0, nearest - radius)
+        distance = nearest - radius
+        distance = distance if distance > 0.0 else 0.0
         audible = sensor_range + NORMAL_BOUND * noise_sd
         if noise_sd > 0.0 and distance < audible:
-            gap = min(abs(distance - sensor_range), abs(distance - 0.5 * sensor_range))
+            gap = _gap(distance, sensor_range)
             if noise_sd * keyed_normal_bound(key, r, k) >= gap * THRESHOLD_MARGIN:
                 distance += noise_sd * keyed_normal(key, r, k)
     else:
