@@ -37,6 +37,7 @@ test: $(STAMP) system
 bench: $(STAMP)
 	$(BIN)/python benchmarks/core.py
 	$(BIN)/python benchmarks/sim_throughput.py
+	$(BIN)/python benchmarks/cold_compile.py
 	$(BIN)/python benchmarks/experiment.py
 	$(BIN)/python benchmarks/sweep.py
 
