@@ -119,6 +119,13 @@ def sensor_code(pose: np.ndarray, r: int, radius: float, geometry: Geometry, sen
 
 
 @kernel_part()
+def _echo_distance(nearest: float, radius: float) -> float:
+    """How far a sensor's nearest echo is from the body (0 for one inside it)."""
+    distance = nearest - radius
+    return distance if distance > 0.0 else 0.0
+
+
+@kernel_part()
 def _gap(distance: float, sensor_range: float) -> float:
     """How far a reading is from the nearer of the module's two thresholds (the range and
     half of it)."""
@@ -148,8 +155,7 @@ def _module_code(r: int, radius: float, sensors: int, sensor_range: float, noise
     code = 0
     again = 0
     for k in range(sensors):
-        distance = free[k] - radius
-        distance = distance if distance > 0.0 else 0.0
+        distance = _echo_distance(free[k], radius)
         gap = _gap(distance, sensor_range)
         false = falsified & (keyed_uniform(key, r, 32 + k) < false_rate)
         crossing = aimed & drawn & (distance < audible) & keyed_normal_may_reach(
@@ -176,8 +182,7 @@ def _sensor_lines(k: int, r: int, radius: float, sensor_range: float, noise_sd: 
     if false_rate > 0.0 and keyed_uniform(key, r, 32 + k) < false_rate:
         distance = sensor_range * keyed_uniform(key, r, 48 + k)
     elif aimed:
-        distance = nearest - radius
-        distance = distance if distance > 0.0 else 0.0
+        distance = _echo_distance(nearest, radius)
         audible = sensor_range + NORMAL_BOUND * noise_sd
         if noise_sd > 0.0 and distance < audible:
             gap = _gap(distance, sensor_range)
