@@ -1,7 +1,11 @@
 """Benchmark of the first working season on a cold numba cache: where its compile goes.
 
-Runs the first call of `sim_throughput.py` (six robots, complex arena, one arena) in a
-fresh process with an empty numba cache and prints
+Runs, each in a fresh process with an empty numba cache,
+- Experiment 3 with its defaults for one generation, through the runner, and prints the
+  seconds from the process's start (Python's imports included) until that generation
+  (working season, mating season, records) is done, and how much of it the world took,
+  its compile included;
+- the first call of `sim_throughput.py` (six robots, complex arena, one arena), and prints
 - the first call's wall time, and how much of it numba spent compiling;
 - each compiled function's own compile time (without the functions it compiled on the
   way, which it calls), largest first, as seconds and share of the compile;
@@ -96,16 +100,43 @@ def first_call(shown: int) -> None:
             print(f"  {seconds:6.3f} s  {stage}")
 
 
+def first_generation(spawned: float) -> None:
+    from embevo.experiment.config import load_config, parse_config
+    from embevo.experiment.runner import Run
+
+    data = load_config("exp3").model_dump(mode="json")
+    data["experiment"]["generations"] = 1
+    with tempfile.TemporaryDirectory() as out:
+        run = Run.start(parse_config(data), out, force=True)
+        run.run(lambda summary: None)
+        wall = time.time() - spawned
+        world = getattr(run, "timings", {}).get("world")
+        run.close()
+    share = f", of which the world (compile included) {world:.2f} s" if world else ""
+    print(f"exp3, cold numba cache: first generation done {wall:6.2f} s after the process "
+          f"started{share}")
+
+
+def in_fresh_process(args: list[str], pass_timings: bool) -> None:
+    """This script with `args` in a new Python process with an empty numba cache."""
+    with tempfile.TemporaryDirectory() as cache:
+        env = {**os.environ, "NUMBA_CACHE_DIR": cache,
+               "NUMBA_LLVM_PASS_TIMINGS": "1" if pass_timings else "0"}
+        done = subprocess.run([sys.executable, __file__, *args], env=env)
+    if done.returncode:
+        sys.exit(done.returncode)
+
+
 def main() -> None:
     shown = int(sys.argv[sys.argv.index("--top") + 1]) if "--top" in sys.argv else SHOWN
     if "--child" in sys.argv:
         first_call(shown)
         return
-    with tempfile.TemporaryDirectory() as cache:
-        env = {**os.environ, "NUMBA_CACHE_DIR": cache, "NUMBA_LLVM_PASS_TIMINGS": "1"}
-        child = [sys.executable, __file__, "--child", "--top", str(shown)]
-        sys.exit(subprocess.run(child, env=env).returncode)
-
+    if "--child-exp3" in sys.argv:
+        first_generation(float(sys.argv[sys.argv.index("--child-exp3") + 1]))
+        return
+    in_fresh_process(["--child-exp3", repr(time.time())], pass_timings=False)
+    in_fresh_process(["--child", "--top", str(shown)], pass_timings=True)
 
 if __name__ == "__main__":
     main()

@@ -14,6 +14,7 @@ import numpy as np
 from embevo.commands import HELD_STEPS, Command
 from embevo.fitness import RESCUE, account_step
 from embevo.ramnet import UNSEEN, network_command
+from embevo.world.compile_ahead import start_compiling_ahead
 from embevo.world.contacts import resolve_contacts, sector_of
 from embevo.world.kernel_data import (
     Drive,
@@ -147,7 +148,11 @@ def run_season(steps: int, population: Population, geometry: Geometry, senses: S
     so that two threads never write next to each other (neighbouring arenas share cache
     lines). One compiled kernel so serves every batch: a compiled parallel loop around it
     would be a second kernel, compiled apart at as much cost again (8 to 12 s on a cold
-    cache). Arenas share nothing, so the order they run in changes nothing."""
+    cache). Arenas share nothing, so the order they run in changes nothing. Before the
+    kernel's first call in a process, a second process may start compiling its late
+    pieces (`compile_ahead`)."""
+    if not _arena_season.signatures:
+        start_compiling_ahead()
     arenas = population.pose.shape[0]
 
     def seasons_of(run: range) -> None:
