@@ -253,7 +253,7 @@ def run(
     log(f"replicates: {config.experiment.replicates}")
     log(f"output: {target}")
     if not season_compiled(dict(os.environ)):
-        log("compiling the world's kernels: the first run of this embevo takes about 10 s "
+        log("compiling the world's kernels: the first run of this embevo takes about 4 s "
             "more (numba caches them)")
     if not dashboard:
         carry_out(active)
