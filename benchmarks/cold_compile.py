@@ -1,16 +1,18 @@
-"""Benchmark of the first working season on a cold numba cache: where its compile goes.
+"""Benchmark of the first working season on a cold numba cache: how long, and where its
+compile goes.
 
-Runs, each in a fresh process with an empty numba cache,
-- Experiment 3 with its defaults for one generation, through the runner, and prints the
-  seconds from the process's start (Python's imports included) until that generation
-  (working season, mating season, records) is done, and how much of it the world took,
-  its compile included;
-- the first call of `sim_throughput.py` (six robots, complex arena, one arena), and prints
-- the first call's wall time, and how much of it numba spent compiling;
-- each compiled function's own compile time (without the functions it compiled on the
-  way, which it calls), largest first, as seconds and share of the compile;
-- for the arena season itself, LLVM's part by stage (function passes on its body and on
-  its CPython wrapper, module passes over it and the pieces linked into it, machine code).
+Two runs, each in a fresh Python process with an empty numba cache:
+1. Experiment 3 with its defaults for one generation, through the runner. Prints the
+   seconds from the process's start (Python's imports included) until that generation
+   (working season, mating season, records) is done, and how much of it the world took,
+   its compile included.
+2. The first call of `sim_throughput.py` (six robots, complex arena, one arena). Prints
+   its wall time and how much of it this process spent compiling (a second process
+   compiles the season's late pieces meanwhile, `world/compile_ahead.py`); each compiled
+   function's own compile time (without the functions it compiled on the way, which it
+   calls), largest first, as seconds and share of the compile; and for the arena season
+   itself, LLVM's part by stage (function passes on its body and on its CPython wrapper,
+   module passes over it and the pieces linked into it, machine code).
 LLVM's pass timings are recorded (NUMBA_LLVM_PASS_TIMINGS=1), which costs a little time
 of its own. Runs against an older embevo too (PYTHONPATH=that/src), printing what it can.
 Run: .venv/bin/python benchmarks/cold_compile.py [--top N]
@@ -80,8 +82,8 @@ def first_call(shown: int) -> None:
     make_world(slice(0, 1))[0].working_season(0.1)
     wall = time.perf_counter() - start
     compiled = sum(clock.exclusive.values())
-    print(f"first call, cold numba cache: {wall:6.2f} s, of which numba compiled {compiled:.2f} s "
-          f"({clock.compiles} compiles of {len(clock.exclusive)} functions)")
+    print(f"first call, cold numba cache: {wall:6.2f} s, of which this process compiled "
+          f"{compiled:.2f} s ({clock.compiles} compiles of {len(clock.exclusive)} functions)")
     for name, seconds in clock.exclusive.most_common(shown):
         print(f"  {seconds:6.3f} s {100 * seconds / compiled:5.1f} %  {name}")
     rest = clock.exclusive.most_common()[shown:]
@@ -137,6 +139,7 @@ def main() -> None:
         return
     in_fresh_process(["--child-exp3", repr(time.time())], pass_timings=False)
     in_fresh_process(["--child", "--top", str(shown)], pass_timings=True)
+
 
 if __name__ == "__main__":
     main()

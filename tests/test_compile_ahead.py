@@ -92,7 +92,7 @@ def test_it_does_not_start_on_one_core(tmp_path, monkeypatch, once_again):
     assert start_compiling_ahead() is None
 
 
-def test_a_second_process_that_cannot_start_changes_nothing(tmp_path, monkeypatch,
+def test_a_second_process_that_cannot_start_is_left_out(tmp_path, monkeypatch,
                                                              once_again):
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
     monkeypatch.setattr(compile_ahead.sys, "executable", str(tmp_path / "no-python"))
