@@ -97,3 +97,19 @@ def test_a_second_process_that_cannot_start_is_left_out(tmp_path, monkeypatch,
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
     monkeypatch.setattr(compile_ahead.sys, "executable", str(tmp_path / "no-python"))
     assert start_compiling_ahead() is None
+
+
+def test_a_season_without_numbas_jit_starts_nothing(tmp_path):
+    """NUMBA_DISABLE_JIT=1 (to step through the kernels in a debugger): the season runs as
+    Python, and no second process is started."""
+    code = ("from embevo.fitness import rules_named\n"
+            "from embevo.world import BatchWorld, load_arena\n"
+            "from embevo.world.compile_ahead import start_compiling_ahead\n"
+            "world = BatchWorld(load_arena('simple'), rules_named('chapter-exp1'), arenas=1)\n"
+            "print(world.working_season(0.05).fitness.shape,\n"
+            "      start_compiling_ahead.cache_info().currsize)\n")
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path), "NUMBA_DISABLE_JIT": "1"}
+    done = subprocess.run([sys.executable, "-W", "ignore", "-c", code], env=env,
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == ["(1,", "6)", "0"]

@@ -151,7 +151,7 @@ def run_season(steps: int, population: Population, geometry: Geometry, senses: S
     cache). Arenas share nothing, so the order they run in changes nothing. Before the
     kernel's first call in a process, a second process may start compiling its late
     pieces (`compile_ahead`)."""
-    if not _arena_season.signatures:
+    if not numba.config.DISABLE_JIT and not _arena_season.signatures:
         start_compiling_ahead()
     arenas = population.pose.shape[0]
 
