@@ -36,8 +36,9 @@ print(" ".join(compiled))
 """
 
 
-def python(code: str, cache) -> subprocess.CompletedProcess:
-    env = {**os.environ, "NUMBA_CACHE_DIR": str(cache)}
+def python(code: str, cache, **environ: str) -> subprocess.CompletedProcess:
+    """`code` in a new Python process with numba's cache in `cache`."""
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(cache), **environ}
     return subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
                           text=True, timeout=600)
 
@@ -108,8 +109,6 @@ def test_a_season_without_numbas_jit_starts_nothing(tmp_path):
             "world = BatchWorld(load_arena('simple'), rules_named('chapter-exp1'), arenas=1)\n"
             "print(world.working_season(0.05).fitness.shape,\n"
             "      start_compiling_ahead.cache_info().currsize)\n")
-    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path), "NUMBA_DISABLE_JIT": "1"}
-    done = subprocess.run([sys.executable, "-W", "ignore", "-c", code], env=env,
-                          capture_output=True, text=True, timeout=300)
+    done = python(code, tmp_path, NUMBA_DISABLE_JIT="1", PYTHONWARNINGS="ignore")
     assert done.returncode == 0, done.stderr
     assert done.stdout.split() == ["(1,", "6)", "0"]
