@@ -9,7 +9,7 @@ of a run starts). Prints robot-steps per second and the factor over real time
 and the first-call time: cold (numba compiles) and warm (from numba's cache).
 Runs against an older embevo too (PYTHONPATH=that/src; robots then get compiled tables),
 so that speed-ups are measured side by side.
-Run: .venv/bin/python benchmarks/sim_throughput.py
+Run: .venv/bin/python benchmarks/sim_throughput.py [--repeats N]   (best of N seasons, 3)
 """
 
 from __future__ import annotations
@@ -95,6 +95,7 @@ def main() -> None:
     if "--first-call" in sys.argv:
         print(first_call())
         return
+    repeats = int(sys.argv[sys.argv.index("--repeats") + 1]) if "--repeats" in sys.argv else 3
     with tempfile.TemporaryDirectory() as cache:
         env = {**os.environ, "NUMBA_CACHE_DIR": cache}
         cmd = [sys.executable, __file__, "--first-call"]
@@ -104,10 +105,10 @@ def main() -> None:
             for _ in range(2))
     for label, (one, many) in (("cold (numba compiles)", cold), ("warm (numba cache)   ", warm)):
         print(f"first call, {label}: {one:6.2f} s for B = 1, {many:6.2f} s more for B > 1")
-    alone = sum(season_wall(slice(b, b + 1)) for b in range(ALONE))
+    alone = sum(season_wall(slice(b, b + 1), repeats) for b in range(ALONE))
     single = report(f"B =   1 (arenas 0..{ALONE - 1} one at a time)", ALONE, alone)
     batch = report(f"B = {BATCH:3d} (in parallel)                ", BATCH,
-                   season_wall(slice(0, BATCH)))
+                   season_wall(slice(0, BATCH), repeats))
     print(f"B = {BATCH} over B = 1: {batch / single:.2f} x on {os.cpu_count()} cores")
 
 

@@ -3,7 +3,9 @@
 Runs a preset for a few generations (with any overrides), then prints one SHA-256 per
 records table (robots, seasons, frames, trajectories) and the run's final fitness.
 Run it under two versions (PYTHONPATH=other/src for the other) with the same arguments:
-equal digests mean the same records.
+equal digests mean the same records. With --without-exploration the observer's
+exploration measures (columns coverage, loop_share, joint_coverage; a trajectory's visited
+cells) are left out, to compare with an embevo from before it recorded them.
 Run: .venv/bin/python studies/records_digest.py exp3 --generations 5 [--set section.key=value ...]
 """
 
@@ -11,14 +13,35 @@ from __future__ import annotations
 
 import argparse
 import hashlib
+import io
 import sqlite3
 import tempfile
 from pathlib import Path
+
+import numpy as np
 
 from embevo.experiment.config import load_config, parse_config
 from embevo.experiment.runner import Run
 
 TABLES = ("robots", "seasons", "frames", "trajectories")
+EXPLORATION = {"coverage", "loop_share", "joint_coverage"}
+RECORDED = ("pose", "command", "touching", "code")
+"""A trajectory's arrays from before the visited cells were kept."""
+
+
+def table_rows(db: sqlite3.Connection, table: str, exploration: bool) -> list[tuple]:
+    """A table's rows in key order; without the exploration measures unless asked."""
+    columns = [row[1] for row in db.execute(f"PRAGMA table_info({table})")]
+    if not exploration:
+        columns = [c for c in columns if c not in EXPLORATION]
+    rows = db.execute(f"SELECT {', '.join(columns)} FROM {table} ORDER BY 1, 2, 3").fetchall()
+    if table != "trajectories" or exploration:
+        return rows
+    out = []
+    for *key, data in rows:
+        with np.load(io.BytesIO(data), allow_pickle=False) as npz:
+            out.append((*key, *(npz[name].tobytes() for name in RECORDED if name in npz)))
+    return out
 
 
 def main() -> None:
@@ -26,6 +49,9 @@ def main() -> None:
     parser.add_argument("preset")
     parser.add_argument("--generations", type=int, default=5)
     parser.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE")
+    parser.add_argument("--without-exploration", action="store_true",
+                        help="leave the exploration measures out (to compare with older "
+                             "versions)")
     args = parser.parse_args()
     data = load_config(args.preset).model_dump(mode="json")
     data["experiment"]["generations"] = args.generations
@@ -39,7 +65,7 @@ def main() -> None:
         run.close()
         db = sqlite3.connect(Path(tmp) / "run" / "records.sqlite")
         for table in TABLES:
-            rows = db.execute(f"SELECT * FROM {table} ORDER BY 1, 2, 3").fetchall()
+            rows = table_rows(db, table, not args.without_exploration)
             digest = hashlib.sha256(repr(rows).encode()).hexdigest()[:16]
             print(f"{table:13s} {len(rows):6d} rows  {digest}")
         best = db.execute("SELECT max(fitness) FROM robots WHERE generation = ?",

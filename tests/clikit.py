@@ -27,6 +27,22 @@ class Outcome:
         return [line for line in self.err.splitlines() if line.strip()]
 
 
+def markdown_tables(text: str) -> list[list[dict[str, str]]]:
+    """The Markdown tables of a command's output, each as its rows keyed by header."""
+    tables, header = [], None
+    for line in text.splitlines():
+        if not line.startswith("|"):
+            header = None
+            continue
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if header is None:
+            header = cells
+            tables.append([])
+        elif set(line) - {"|", "-"}:
+            tables[-1].append(dict(zip(header, cells, strict=True)))
+    return tables
+
+
 def embevo(*argv: str | Path) -> Outcome:
     """Run `embevo ARGV` in this process; its exit code and what it printed."""
     out, err = io.StringIO(), io.StringIO()

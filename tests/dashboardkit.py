@@ -109,8 +109,9 @@ def large_store(out: Path, generations: int, replicates: int, seed: int = 3) -> 
                         "survive" if r == best else "mate", None if r == best else best,
                         rng.integers(0, 2, length, dtype=np.uint8).tobytes(), b"",
                         int(rng.integers(0, 20)), float(rng.random() * 8),
-                        tuple(int(n) for n in rng.multinomial(1000, [1 / 8] * 8))))
-                seasons.append(SeasonRecord(b, g, 4.0, 14, 0, 0, 0))
+                        tuple(int(n) for n in rng.multinomial(1000, [1 / 8] * 8)),
+                        float(rng.random() * 0.1), float(rng.random())))
+                seasons.append(SeasonRecord(b, g, 4.0, 14, 0, 0, 0, float(rng.random() * 0.4)))
             store.write_generation(g, robots, seasons, [], [], b"")
     finally:
         store.close()

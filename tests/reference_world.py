@@ -16,6 +16,7 @@ import numpy as np
 
 from embevo.commands import HELD_STEPS, Command
 from embevo.fitness import RESCUE, account_step
+from embevo.genome import PER_FULL_SPEED
 from embevo.world.contacts import sector_of
 from embevo.world.geometry import closest_on_segment, ray_disc, ray_segment
 from embevo.world.motion import integrate, wheel_speeds
@@ -192,7 +193,8 @@ def reference_season(steps, pose, status, score, distance, clock, tables, code_m
                         bearing, speeds[b, r, 2], wheel_base, dt, back_steps, driving[r])
                 c = command[r]
                 moving = (c == FF or c == TRL or c == TLL) and speeds[b, r, 0] > 0.0
-                account_step(params, score[b, r], c, moving, collided)
+                account_step(params, score[b, r], c, moving, collided, st[CODE],
+                             speeds[b, r, 0] * PER_FULL_SPEED)
             clock[b] += 1
 
 

@@ -4,6 +4,7 @@ from typer.testing import CliRunner
 
 from embevo.cli import app
 from embevo.experiment.config import preset_files
+from tests.clikit import markdown_tables
 
 COMMANDS = ["run", "resume", "sweep", "plot", "animate", "report", "export", "experiments",
             "arenas", "version", "dashboard", "robot", "world", "monitor"]
@@ -58,11 +59,14 @@ def test_plot_and_animate(finished_run):
 def test_report_gives_the_statistics(finished_run):
     result = CliRunner().invoke(app, ["report", str(finished_run), "--markdown"])
     assert result.exit_code == 0
-    header, _, row = result.output.strip().splitlines()
-    assert "avg@30" in header and "best drops>100" in header
-    cells = [c.strip() for c in row.strip("|").split("|")]
-    assert cells[:3] == ["exp1", "2", "4"]
-    assert cells[3] == "-"  # fewer than 30 generations
+    checkpoints, totals = markdown_tables(result.output)
+    # fewer than 30 generations: the first and the last only
+    assert [(r["experiment"], r["reps"], r["gen"]) for r in checkpoints] == [
+        ("exp1", "2", "1"), ("exp1", "2", "4")]
+    assert {"average", "best", "navigating", "coverage %", "loops %"} <= set(checkpoints[0])
+    assert checkpoints[0]["navigating"].endswith("/2")
+    (total,) = totals
+    assert total["gens"] == "4" and total["goal"] == "4500" and "best drops>100" in total
 
 
 def test_commands_on_a_folder_without_a_run_exit_2(tmp_path):

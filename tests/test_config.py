@@ -10,27 +10,46 @@ from embevo.fitness import resolve_rules
 CHAPTER_PRESETS = {"exp1", "exp1-hand", "exp2-hand", "exp2", "exp3", "morphology", "faults"}
 MOVING_VARIANTS = {"exp1-moving", "exp2-moving", "exp3-moving"}
 LITERAL_VARIANTS = {"exp1-literal", "exp2-literal", "exp3-literal"}
-PRESETS = CHAPTER_PRESETS | MOVING_VARIANTS | LITERAL_VARIANTS
+READINGS = MOVING_VARIANTS | LITERAL_VARIANTS | {"exp3-held-ff"}
+REFERENCES = {"reference-hand", "reference-ff", "reference-trl", "reference-walk"}
+PRESETS = CHAPTER_PRESETS | READINGS | REFERENCES
 
 
 def test_the_presets_are_the_chapters_experiments_and_named_variants():
     assert set(preset_files()) == PRESETS
-    for name in MOVING_VARIANTS | LITERAL_VARIANTS:
-        variant, original = load_config(name), load_config(name.rsplit("-", 1)[0])
+    for name in READINGS:
+        variant, original = load_config(name), load_config(name.split("-", 1)[0])
         assert variant.evolution == original.evolution and variant.season == original.season
     moving = resolve_rules("chapter-exp1-moving")
     literal = resolve_rules("chapter-exp1")
     for n in (1, 2, 3):
         assert load_config(f"exp{n}-moving").fitness.resolved() == moving
         assert load_config(f"exp{n}-literal").fitness.resolved() == literal
+    assert load_config("exp3-held-ff").fitness.resolved() == resolve_rules(
+        "chapter-exp1-moving", streak_break_seconds=1.0)
 
 
-def test_the_default_reading_is_the_studys_navigating_one():
-    """docs/reproduction.md: rule 2 pays moving seconds and rule 3's streak ends only at
-    1 s of FF; the hand-designed presets follow it too."""
-    default = resolve_rules("chapter-exp1-moving", streak_break_seconds=1.0)
+def test_the_default_reading_is_the_studys_best_navigating_one():
+    """docs/reproduction.md: rule 2 pays moving seconds, rule 3's streak ends only at 1 s
+    of FF, rule 4 costs 50 and Figure 6's turning rule is added; the hand-designed
+    presets follow it too."""
+    default = resolve_rules("chapter-exp1-moving", streak_break_seconds=1.0,
+                            collision_penalty=50,
+                            turn_commands=["TLS1", "TRS1", "TRS2", "TLS2", "TRL", "TLL"],
+                            turn_seconds=5.0, turn_penalty=100)
+    assert resolve_rules("chapter-exp1-embevo") == default
     for name in ("exp1", "exp1-hand", "exp2", "exp2-hand", "exp3"):
         assert load_config(name).fitness.resolved() == default, name
+
+
+@pytest.mark.parametrize("name", sorted(REFERENCES))
+def test_a_reference_never_changes_its_robots(name):
+    """The reference presets: exp3's world and rules, nothing mutates, so every
+    generation's robots are the first's (checked on a short run)."""
+    config = load_config(name)
+    assert config.evolution.mutation_rate == 0.0 and not config.evolution.back_mutation
+    assert config.fitness == load_config("exp3").fitness
+    assert config.world == load_config("exp3").world
 
 
 @pytest.mark.parametrize("name", sorted(PRESETS))

@@ -22,6 +22,7 @@ from embevo.genome import ChromosomeLayout, enabled_sensors, network_genes
 from embevo.monitor.dashboard import HOST, PORT, views
 from embevo.monitor.dashboard.app import DashboardError, create_app
 from embevo.monitor.dashboard.serving import Dashboard, ServeError
+from embevo.monitor.navigation import replicate_navigation, thresholds_of
 from embevo.monitor.store import STORE_NAME, Store
 from embevo.ramnet import compile_tables
 from embevo.world.arena import load_arena
@@ -64,6 +65,26 @@ def test_the_generations_are_the_records(server, run_folder):
         store.close()
 
 
+def test_coverage_loops_and_the_verdict_are_the_records(server, run_folder):
+    store = Store.open_readonly(run_folder / STORE_NAME)
+    try:
+        for b in (0, 1):
+            page = get_json(server, f"/api/generations?replicate={b}")
+            for key, name in (("robot_coverage", "coverage"), ("robot_loop_share", "loop_share")):
+                np.testing.assert_allclose(np.array(page[key], dtype=float).T,
+                                           store.per_robot(b, name), atol=1e-4)
+            verdict = replicate_navigation(store, b)
+            np.testing.assert_allclose(np.array(page["joint_coverage"], dtype=float),
+                                       verdict.joint_coverage, atol=1e-4)
+            np.testing.assert_allclose(np.array(page["coverage"], dtype=float),
+                                       verdict.coverage, atol=1e-4)
+            assert page["navigates"] == verdict.navigates.tolist()
+        assert get_json(server, "/api/summary")["navigation"] == thresholds_of(
+            store.config_data())
+    finally:
+        store.close()
+
+
 def test_generations_come_in_pages_that_add_up_to_the_whole(server, monkeypatch):
     whole = get_json(server, "/api/generations?replicate=0")
     monkeypatch.setattr(views, "PAGE", 4)
@@ -101,6 +122,14 @@ def test_a_season_is_the_recorded_trajectory(server, run_folder):
     assert season["code"] == arrays["code"].tolist()
     assert season["command"] == arrays["command"].tolist()
     assert season["interval"] == pytest.approx(every * 0.01)
+    visited = season["visited"]
+    assert (visited["nx"], visited["ny"]) == arrays["visited"].shape[1:] == (25, 25)
+    assert visited["cell"] == pytest.approx(0.1)
+    for r in range(6):
+        mine = np.zeros(25 * 25, dtype=bool)
+        mine[visited["robots"][r]] = True
+        assert np.array_equal(mine.reshape(25, 25), arrays["visited"][r])
+        assert mine.any()
 
 
 def test_a_long_season_is_down_sampled(server, monkeypatch):
@@ -132,8 +161,9 @@ def test_the_mating_season_is_what_the_monitor_heard(server, run_folder):
 def test_a_robot_panel_decodes_its_chromosome_and_table(server, run_folder):
     store = Store.open_readonly(run_folder / STORE_NAME)
     try:
-        (chromosome,) = store.query("SELECT chromosome FROM robots WHERE replicate = 1 AND "
-                                    "generation = 4 AND robot = 3")[0]
+        (chromosome, coverage, loops) = store.query(
+            "SELECT chromosome, coverage, loop_share FROM robots WHERE replicate = 1 AND "
+            "generation = 4 AND robot = 3")[0]
         config = parse_config(store.config_data())
     finally:
         store.close()
@@ -147,6 +177,7 @@ def test_a_robot_panel_decodes_its_chromosome_and_table(server, run_folder):
     expected = np.bincount(table, minlength=7) / 65536
     assert list(info["table"].values()) == pytest.approx(expected.tolist())
     assert sum(info["used"].values()) == pytest.approx(1.0)
+    assert (info["coverage"], info["loop_share"]) == (coverage, loops)
 
 
 @pytest.mark.parametrize("path", [

@@ -80,6 +80,25 @@ def test_the_chart_has_one_point_per_robot_per_generation(shown, run_folder):
         assert data[1 + r] == fitness[:, r].tolist()
 
 
+def test_the_observer_chart_and_the_visited_cells_show_the_records(shown, tmp_path):
+    shown.wait_until("window.embevo.season !== null")
+    data = shown.state("window.embevo.charts.observer.data")
+    page = shown.state("window.embevo.data")
+    assert data[0] == list(range(1, GENERATIONS + 1))
+    assert data[1] == [None if v is None else 100 * v for v in page["coverage"]]
+    assert data[3] == [None if v is None else 100 * v for v in page["loop_share"]]
+    assert data[4] == [100 if v else 0 for v in page["navigates"]]
+    cells = shown.state("window.embevo.season.visited.robots.flat().length")
+    assert cells >= 6
+    assert shown.state("document.querySelectorAll('#arena .visited .cell').length") == cells
+    assert shown.state("document.getElementById('arena').dataset.visited") == str(cells)
+    assert "coverage" in shown.page.locator("#robot-facts").inner_text()
+    shown.shot(tmp_path / "visited.png")
+    shown.page.locator("#show-visited").uncheck()
+    shown.wait_until("document.querySelectorAll('#arena .visited .cell').length === 0")
+    assert shown.problems == []
+
+
 def robots_at(page) -> list[str]:
     return page.state("[...document.querySelectorAll('#arena .robot')]"
                       ".map(g => g.getAttribute('transform'))")

@@ -23,7 +23,8 @@ def run(name, commands, moving=None, collided=None):
     moving = np.zeros(n, bool) if moving is None else moving
     collided = np.zeros(n, bool) if collided is None else collided
     for t in range(n):
-        supervise(params, state, np.array([commands[t]]), moving[t : t + 1], collided[t : t + 1])
+        supervise(params, state, np.array([commands[t]]), moving[t : t + 1], collided[t : t + 1],
+                  np.zeros(1, dtype=np.int64), np.ones(1))
     return int(state[0, FITNESS])
 
 

@@ -8,9 +8,9 @@ import inspect
 import pytest
 
 COMPILED_MODULES = ["embevo.fitness", "embevo.ramnet"] + [
-    f"embevo.world.{name}" for name in ("clearance", "contacts", "geometry", "kernel_data",
-                                         "motion", "neighbours", "noise", "rescue", "season",
-                                         "sensors")]
+    f"embevo.world.{name}" for name in ("clearance", "contacts", "exploration", "geometry",
+                                         "kernel_data", "motion", "neighbours", "noise",
+                                         "rescue", "season", "sensors", "walk")]
 COMPILED_DECORATORS = {"njit", "kernel", "kernel_part"}
 BUILTINS_COMPILED_APART = {"min", "max", "int"}
 

@@ -13,6 +13,7 @@ from matplotlib.collections import PolyCollection
 
 from embevo.experiment.config import load_config, parse_config
 from embevo.experiment.runner import Run
+from embevo.monitor.navigation import navigation
 from embevo.monitor.plots import (
     average_best_plot,
     avrn_plot,
@@ -22,7 +23,7 @@ from embevo.monitor.plots import (
 )
 from embevo.monitor.stats import behaviour, curves, movement_warning, summarise
 from embevo.monitor.store import COMMAND_COLUMNS, STORE_NAME, Store
-from tests.clikit import embevo
+from tests.clikit import embevo, markdown_tables
 
 
 def small(generations=3, replicates=2, **sections):
@@ -112,20 +113,28 @@ def test_the_robots_figure_shows_the_maximum_and_a_caption(finished):
     assert maximum.get_label() == "maximum 4146" and set(maximum.get_ydata()) == {4146}  # 5 s
     (text,) = figure.texts
     assert text.get_text() == ("preset exp1 | selection elitist | mutation rate 0.03 | "
-                               "rules chapter-exp1-moving | seed 1")
+                               "rules chapter-exp1-embevo | seed 1")
 
 
-def test_the_behaviour_figure_has_distance_collisions_and_ff_share(finished):
+def test_the_behaviour_figure_has_what_the_robots_did_and_what_an_observer_saw(finished):
     figure = behaviour_plot(finished, "exp1")
     assert [a.get_ylabel() for a in figure.axes] == [
-        "distance (m / min)", "collisions / min", "share of time under FF"]
-    acts = behaviour(finished)
-    for axes, key in zip(figure.axes, ("distance_per_minute", "collisions_per_minute",
-                                       "ff_share"), strict=True):
-        (line,) = axes.get_lines()
-        median = np.median(np.stack([getattr(a, key) for a in acts]), axis=0)
-        assert np.allclose(line.get_ydata(), median)
-        assert [c.get_label() for c in axes.collections] == ["interquartile range"]
+        "distance (m / min)", "collisions / min", "share of time under FF",
+        "coverage of the arena", "loop share", "replicates navigating (%)"]
+    acts, seen = behaviour(finished), navigation(finished)
+    panels = [("distance_per_minute",), ("collisions_per_minute",), ("ff_share",),
+              ("coverage", "joint_coverage"), ("loop_share",)]
+    for axes, keys in zip(figure.axes, panels, strict=False):
+        lines = axes.get_lines()
+        assert len(lines) == len(keys)
+        for line, key in zip(lines, keys, strict=True):
+            source = acts if hasattr(acts[0], key) else seen
+            median = np.nanmedian(np.stack([getattr(a, key) for a in source]), axis=0)
+            np.testing.assert_allclose(line.get_ydata(), median, equal_nan=True)
+        assert len(axes.collections) == len(keys)  # an interquartile band each
+    (navigating,) = figure.axes[-1].get_lines()
+    share = np.mean([n.navigates for n in seen], axis=0)
+    np.testing.assert_allclose(navigating.get_ydata(), 100 * share)
 
 
 def test_inheritance_runs_get_the_avrn_figure(tmp_path):
@@ -177,33 +186,54 @@ def test_a_high_score_without_movement_is_warned_about():
             return np.full((3, 6), 4146.0)
 
         def per_robot(self, replicate, column):
-            return np.full((3, 6), {"distance": 0.05, "steps_FF": 10.0}.get(column, 100.0))
+            return np.full((3, 6), {"distance": 0.05, "steps_FF": 10.0, "coverage": 0.002,
+                                    "loop_share": 0.0}.get(column, 100.0))
+
+        def per_season(self, replicate, column):
+            return np.full(3, 0.01)
 
     assert "high fitness without movement" in movement_warning(Still())
 
     class Moving(Still):
+        """Driving 72 m a minute (6 m in 5 s), in few loops."""
+
         def per_robot(self, replicate, column):
-            return np.full((3, 6), 6.0 if column == "distance" else 100.0)
+            return np.full((3, 6), {"distance": 6.0, "coverage": 0.05,
+                                    "loop_share": 0.25}.get(column, 100.0))
 
     assert movement_warning(Moving()) is None
+
+    class Circling(Moving):
+        """Driving as fast, but every loop window a loop."""
+
+        def per_robot(self, replicate, column):
+            return np.full((3, 6), {"distance": 6.0, "coverage": 0.02,
+                                    "loop_share": 1.0}.get(column, 100.0))
+
+    warning = movement_warning(Circling())
+    assert "high fitness while circling (loop share 100 %)" in warning
+    assert "covers 2.0 %" in warning
 
 
 def test_the_report_shows_what_the_robots_did(tmp_path):
     run = Run.start(small(generations=30, replicates=3), tmp_path / "r30")
     run.run()
-    acts = behaviour(run.store)
+    acts, seen = behaviour(run.store), navigation(run.store)
     run.close()
     outcome = embevo("report", tmp_path / "r30", "--markdown")
     assert outcome.code == 0, outcome.err
-    header, _, row = outcome.out.strip().splitlines()
-    cells = dict(zip([h.strip() for h in header.strip("|").split("|")],
-                     [c.strip() for c in row.strip("|").split("|")], strict=True))
+    checkpoints, _ = markdown_tables(outcome.out)
+    assert [row["gen"] for row in checkpoints] == ["1", "30"]  # 60 and 120 not reached
+    cells = checkpoints[1]
 
     def cell(values, digits, scale=1.0):
         q1, median, q3 = np.percentile([v * scale for v in values], [25, 50, 75])
         return f"{median:.{digits}f} [{q1:.{digits}f}, {q3:.{digits}f}]"
 
-    assert cells["m/min@30"] == cell([a.distance_per_minute[29] for a in acts], 1)
-    assert cells["coll/min@30"] == cell([a.collisions_per_minute[29] for a in acts], 1)
-    assert cells["FF %@30"] == cell([a.ff_share[29] for a in acts], 0, 100)
-    assert cells["m/min@60"] == "-"
+    assert cells["m/min"] == cell([a.distance_per_minute[29] for a in acts], 1)
+    assert cells["coll/min"] == cell([a.collisions_per_minute[29] for a in acts], 1)
+    assert cells["FF %"] == cell([a.ff_share[29] for a in acts], 0, 100)
+    assert cells["coverage %"] == cell([n.coverage[29] for n in seen], 1, 100)
+    assert cells["loops %"] == cell([n.loop_share[29] for n in seen], 0, 100)
+    assert cells["joint %"] == cell([n.joint_coverage[29] for n in seen], 0, 100)
+    assert cells["navigating"] == f"{sum(bool(n.navigates[29]) for n in seen)}/3"

@@ -8,7 +8,7 @@ import pytest
 
 from embevo.commands import Command
 from embevo.experiment.config import ConfigError, load_config
-from embevo.fitness import FITNESS, new_state, resolve_rules, supervise
+from embevo.fitness import COMMAND_STEPS, FITNESS, new_state, resolve_rules, supervise
 from embevo.operators import mutation_flips
 from tests.clikit import assert_refused, embevo
 
@@ -19,14 +19,16 @@ FF, TLS1, TRL, RESCUE = int(Command.FF), int(Command.TLS1), int(Command.TRL), le
 TRAVEL = {FF, TRL, int(Command.TLL)}
 
 
-def score(rules, commands, collisions=()):
-    """One robot's score over per-step commands; it moves exactly under FF, TRL and TLL."""
+def score(rules, commands, collisions=(), codes=None):
+    """One robot's score over per-step commands; it moves exactly under FF, TRL and TLL,
+    at full speed, reading the sensor lines `codes` (nothing in range by default)."""
     params = rules.params(1 / PER_SECOND)
     state = new_state(1, params)
     hit = set(collisions)
     for t, command in enumerate(commands):
+        code = 0 if codes is None else codes[t]
         supervise(params, state, np.array([command]), np.array([command in TRAVEL]),
-                  np.array([t in hit]))
+                  np.array([t in hit]), np.array([code]), np.ones(1))
     return int(state[0, FITNESS])
 
 
@@ -49,6 +51,10 @@ MOVING = {"rules": "chapter-exp1-moving"}
 PER_SECOND_STREAK = {"rules": "chapter-exp1", "streak_mode": "per-second"}
 HELD_FF = {"rules": "chapter-exp1", "streak_break_seconds": 1.0}
 MOVING_HELD_FF = {"rules": "chapter-exp1-moving", "streak_break_seconds": 1.0}
+TURNING = ["TLS1", "TRS1", "TRS2", "TLS2", "TRL", "TLL"]
+TURN_RULE = {**MOVING_HELD_FF, "turn_commands": TURNING, "turn_seconds": 5.0,
+             "turn_penalty": 100}
+CRUISE = {"rules": "floreano-mondada"}
 
 # (reading, sequence, hand computation)
 CASES = [
@@ -81,6 +87,17 @@ CASES = [
     ({"rules": "chapter-figure6"}, "trl-forever", 60 - 12 * 100),
     ({"rules": "chapter-figure6", "streak_commands": ["TLS1", "TRS1", "TRS2", "TLS2"]},
      "trl-forever", 60),                                 # spins only: circling pays fully
+    # Figure 6's -100 per 5 s of turning added to the chapter's four: circling costs 1200
+    (TURN_RULE, "trl-forever", 4096 + 600 - 4 * 30 - 12 * 100),
+    (TURN_RULE, "spinner", 4096 - 4 * 30 - 12 * 100),
+    (TURN_RULE, "ff-forever", 4096 + 600),
+    (TURN_RULE, "alternating", 4096 + 300 - 4 * 30),    # each FF step ends a turn
+    # Floreano and Mondada: 10 a second of full speed, straight, nothing in range; an arc
+    # earns 0.5 (1 - sqrt(0.5)) = 0.146 a step (146 thousandths): 8 whole seconds' worth
+    (CRUISE, "ff-forever", 600),
+    (CRUISE, "trl-forever", 10 * (6000 * 146 // 100_000)),
+    (CRUISE, "spinner", 0),
+    (CRUISE, "alternating", 300),
 ]
 
 
@@ -89,6 +106,16 @@ CASES = [
                               for r, n, _ in CASES])
 def test_every_reading_scores_the_hand_computation(reading, name, expected):
     assert score(resolve_rules(**reading), sequence(name)) == expected
+
+
+def test_the_cruise_reward_halves_for_something_far_and_stops_for_something_near():
+    rules = resolve_rules("floreano-mondada")
+    far_s4, near_s1 = 0b01 << 6, 0b11
+    assert score(rules, [FF] * STEPS, codes=[far_s4] * STEPS) == 300
+    assert score(rules, [FF] * STEPS, codes=[near_s1] * STEPS) == 0
+    assert score(rules, [FF] * STEPS, codes=[0] * (STEPS // 2) + [near_s1] * (STEPS // 2)) == 300
+    assert rules.maximum(60) == 600 and rules.goal(60) == pytest.approx(404)
+    assert resolve_rules("chapter-exp1").goal(60) == pytest.approx(4500)
 
 
 def test_figure6_circling_on_trl_in_open_space_scores_below_zero():
@@ -121,8 +148,9 @@ def test_the_supervisor_counts_the_steps_under_each_command():
     state = new_state(1, params)
     commands = [FF] * 30 + [TLS1] * 20 + [RESCUE] * 5
     for command in commands:
-        supervise(params, state, np.array([command]), np.array([False]), np.array([False]))
-    counts = state[0, 5:]
+        supervise(params, state, np.array([command]), np.array([False]), np.array([False]),
+                  np.zeros(1, dtype=np.int64), np.ones(1))
+    counts = state[0, COMMAND_STEPS:]
     assert list(counts) == [30, 20, 0, 0, 0, 0, 0, 5]
 
 

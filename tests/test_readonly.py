@@ -48,7 +48,7 @@ def test_readers_work_on_a_read_only_run(finished, tmp_path):
     before = snapshot(finished)
     report = as_reader(finished, view, "report", str(view), "--markdown")
     assert report.returncode == 0, report.stderr
-    assert report.stdout.splitlines()[2].startswith("| small | 1 | 2 |")
+    assert report.stdout.splitlines()[3].startswith("| small | 1 | 2 |")
     plots = as_reader(finished, view, "plot", str(view), "--figures", str(tmp_path / "fig"))
     assert plots.returncode == 0, plots.stderr
     assert (tmp_path / "fig" / "fitness-robots.png").stat().st_size > 0

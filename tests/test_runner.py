@@ -28,7 +28,7 @@ def test_every_preset_runs(tmp_path, name):
     run.run()
     rows = run.store.robot_rows()
     run.close()
-    assert len(rows) == 2 * data["population"]["robots"]
+    assert len(rows) == 2 * data["population"]["robots"] * data["experiment"]["replicates"]
     assert {row[5] for row in rows} <= {"survive", "mate", "copy", "keep", "dead"}
 
 

@@ -23,7 +23,7 @@ from embevo.experiment.sweep import SweepSpec, batch_size, grid_points, parse_gr
 from embevo.monitor.compare import compare
 from embevo.monitor.store import STORE_NAME, Store
 from embevo.monitor.sweep_store import RECORD_TABLES, SWEEP_STORE_NAME, SweepStore
-from tests.clikit import assert_refused, embevo, snapshot
+from tests.clikit import assert_refused, embevo, markdown_tables, snapshot
 
 TINY = ('[experiment]\nname = "tiny"\nseed = 5\ngenerations = {generations}\n'
         '[evolution]\nselection = "inheritance"\nback_mutation = true\n'
@@ -303,11 +303,14 @@ def test_report_compares_and_export_equals_the_records(tmp_path):
     assert "[grid]" in (out / "sweep.toml").read_text()
     table = embevo("report", out, "--markdown")
     assert table.code == 0
-    assert [line.split("|")[1].strip() for line in table.out.splitlines()[2:]] == [
+    checkpoints, totals = markdown_tables(table.out)
+    assert [row["experiment"] for row in totals] == [
         "tiny evolution.mutation_rate=0.01", "tiny evolution.mutation_rate=0.05"]
+    assert {row["experiment"] for row in checkpoints} == {row["experiment"] for row in totals}
     compared = embevo("report", out, "--compare", "0", "1", "--markdown")
     assert compared.code == 0, compared.err
     assert "final average" in compared.out and "Mann-Whitney p" in compared.out
+    assert "final navigates (0/1)" in compared.out and "final coverage %" in compared.out
     exported = embevo("export", out, "--to", tmp_path / "log.csv")
     assert exported.code == 0, exported.err
     with (tmp_path / "log.csv").open() as handle:
@@ -322,6 +325,8 @@ def test_report_compares_and_export_equals_the_records(tmp_path):
         assert float(row["best"]) == max(fitness) and float(row["min"]) == min(fitness)
         assert float(row["distance"]) == pytest.approx(np.mean([r[11] for r in mine]))
         assert float(row["collisions"]) == pytest.approx(np.mean([r[10] for r in mine]))
+        assert float(row["coverage"]) == pytest.approx(np.mean([r[-2] for r in mine]))
+        assert row["navigates"] in ("0", "1")
     parquet = embevo("export", out, "--format", "parquet", "--to", tmp_path / "log.parquet")
     assert parquet.code == 0, parquet.err
     import pyarrow.parquet as pq

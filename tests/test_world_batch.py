@@ -2,6 +2,7 @@ import numba
 import numpy as np
 import pytest
 
+from embevo.fitness import STATE_FIELDS
 from embevo.ramnet import Networks, NetworkSpec, compile_tables, connectivity_matrix
 from embevo.world import ArenaError, BatchWorld, SensorModel, load_arena
 from embevo.world.arena import arena_files, build_arena
@@ -172,7 +173,7 @@ def test_step_refuses_arrays_the_kernel_would_overrun():
     with pytest.raises(ValueError, match="fitness.new_state"):
         world.step(1, np.zeros((1, 2, 4), dtype=np.int64), np.zeros((1, 2)))
     with pytest.raises(ValueError, match="distance"):
-        world.step(1, np.zeros((1, 2, 13), dtype=np.int64), np.zeros((2, 1)))
+        world.step(1, np.zeros((1, 2, len(STATE_FIELDS)), dtype=np.int64), np.zeros((2, 1)))
 
 
 def test_one_compiled_season_serves_every_batch_and_configuration():

@@ -135,8 +135,9 @@ def test_the_records_of_exp3_are_those_of_the_reference_world(tmp_path, monkeypa
 
     configure = BatchWorld.configure
 
-    def configure_with_tables(world, tables=None, enabled=None, levels=None, networks=None):
-        configure(world, tables, enabled, levels, networks)
+    def configure_with_tables(world, tables=None, enabled=None, levels=None, networks=None,
+                              walkers=None):
+        configure(world, tables, enabled, levels, networks, walkers)
         spec, bits = networks.spec, networks.bits
         world.reference_tables = np.stack([compile_tables(spec, networks.connectivity[b],
                                                           bits[b]) for b in range(len(bits))])
@@ -149,4 +150,9 @@ def test_the_records_of_exp3_are_those_of_the_reference_world(tmp_path, monkeypa
     run_to_end(config, tmp_path / "reference")
     fast, slow = records(tmp_path / "fast"), records(tmp_path / "reference")
     assert len(fast[0]) == 3 * 2 * 6
-    assert fast == slow
+    # the reference steps no observer: the exploration measures (the robots' last two
+    # columns, the seasons' last one) are checked against trajectories in
+    # tests/test_exploration.py
+    assert [r[:-2] for r in fast[0]] == [r[:-2] for r in slow[0]]
+    assert fast[1] == slow[1] and fast[3] == slow[3]
+    assert [r[:-1] for r in fast[2]] == [r[:-1] for r in slow[2]]

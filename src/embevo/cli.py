@@ -634,49 +634,53 @@ def _pick(found: list[tuple[str, object]], outs: Sequence[Path], which: str):
 @app.command()
 def report(
     outs: Annotated[list[Path], typer.Argument(help="Run or sweep folders.")],
-    threshold: Annotated[float, typer.Option(help="Population average to reach.")] = 4500.0,
-    markdown: Annotated[bool, typer.Option(help="Print a Markdown table.")] = False,
+    threshold: Annotated[float | None, typer.Option(
+        help="Population average to reach [default: each run's goal, the chapter's 4500 "
+             "for its rules].")] = None,
+    markdown: Annotated[bool, typer.Option(help="Print Markdown tables.")] = False,
     compare: Annotated[tuple[str, str] | None, typer.Option(
         help="Compare two grid points (index or label) or run folders.")] = None,
 ) -> None:
-    """Statistics over each experiment's replicates (one row per run folder, or per grid
-    point of a sweep folder): median [IQR] of the population average and the best robot at
-    generations 30, 60, 120; the first generation whose average reaches the threshold;
-    drops of the best robot by more than 100; and what the robots did at 30, 60, 120:
-    metres and collisions a minute, and the share of time under FF. Dead robots do not
-    count. With --compare A B:
-    the difference of medians, its 95 % bootstrap interval and a Mann-Whitney p-value."""
-    from embevo.monitor.stats import CHECKPOINTS, summarise
+    """Statistics over each experiment's replicates (run folders, or every grid point of a
+    sweep folder). First, at generations 1, 30, 60, 120 and the last: median [IQR] of the
+    population average and the best robot next to what the robots did and what an
+    observer sees: in how many replicates the population navigates, the joint coverage,
+    the median robot's coverage and loop share, metres and collisions a minute, and the
+    share of time under FF. Then the first generation whose average reaches the
+    threshold and the drops of the best robot by more than 100. Dead robots do not count.
+    With --compare A B: per measure, the difference of medians, its 95 % bootstrap
+    interval and a Mann-Whitney p-value."""
+    from embevo.monitor.stats import goal_of, summarise
 
     with subjects(outs) as found:
         if compare is not None:
             _compare(found, outs, compare, threshold, markdown)
             return
-        rows = []
+        rows, totals = [], []
         for name, records in found:
+            goal = threshold if threshold is not None else goal_of(records.config_data())
             try:
-                s = summarise(name, records, threshold)
+                s = summarise(name, records, goal)
             except ValueError as error:
                 fail(str(error))
-            cells = [s.name, str(s.replicates), str(s.generations)]
-            for g in CHECKPOINTS:
-                cells += [_fmt(s.at[g][0] if s.at[g] else None),
-                          _fmt(s.at[g][1] if s.at[g] else None)]
+            for c in s.checkpoints:
+                rows.append([s.name, str(s.replicates), str(c.generation), _fmt(c.average),
+                             _fmt(c.best), f"{c.navigating}/{s.replicates}",
+                             _fmt(c.joint_coverage, 0, 100), _fmt(c.coverage, 1, 100),
+                             _fmt(c.loop_share, 0, 100), _fmt(c.metres_per_minute, 1),
+                             _fmt(c.collisions_per_minute, 1), _fmt(c.ff_share, 0, 100)])
             first, hits = s.first_reach
-            cells += [f"{first:.0f} ({hits}/{s.replicates})" if first
-                      else f"never (0/{s.replicates})", f"{_fmt(s.drops)}",
-                      f"{s.drops_per_100:.1f}"]
-            for g in CHECKPOINTS:
-                distance, collisions, ff = s.doing[g] or (None, None, None)
-                cells += [_fmt(distance, 1), _fmt(collisions, 1), _fmt(ff, 0, 100)]
-            rows.append(cells)
-    headers = ["experiment", "reps", "gens"]
-    for g in CHECKPOINTS:
-        headers += [f"avg@{g}", f"best@{g}"]
-    headers += [f"first avg>={threshold:.0f}", "best drops>100", "drops/100 gen"]
-    for g in CHECKPOINTS:
-        headers += [f"m/min@{g}", f"coll/min@{g}", f"FF %@{g}"]
-    print_table(headers, rows, markdown, "median [IQR] over replicates")
+            totals.append([s.name, str(s.replicates), str(s.generations), f"{goal:.0f}",
+                           f"{first:.0f} ({hits}/{s.replicates})" if first
+                           else f"never (0/{s.replicates})", _fmt(s.drops),
+                           f"{s.drops_per_100:.1f}"])
+    print_table(["experiment", "reps", "gen", "average", "best", "navigating", "joint %",
+                 "coverage %", "loops %", "m/min", "coll/min", "FF %"], rows, markdown,
+                "median [IQR] over replicates: fitness, and what the robots did")
+    if markdown:
+        typer.echo("")
+    print_table(["experiment", "reps", "gens", "goal", "first avg>=goal", "best drops>100",
+                 "drops/100 gen"], totals, markdown, "reaching the goal; instability")
 
 
 def print_table(headers: list[str], rows: list[list[str]], markdown: bool, title: str) -> None:
@@ -692,21 +696,33 @@ def print_table(headers: list[str], rows: list[list[str]], markdown: bool, title
     Console(width=None if sys.stdout.isatty() else 220).print(table)
 
 
-def _compare(found, outs, pair: tuple[str, str], threshold: float, markdown: bool) -> None:
+def _compare(found, outs, pair: tuple[str, str], threshold: float | None,
+             markdown: bool) -> None:
     from embevo.monitor.compare import compare, replicate_measures
+    from embevo.monitor.stats import goal_of
 
     (name_a, a), (name_b, b) = (_pick(found, outs, which) for which in pair)
     try:
-        measures_a, measures_b = (replicate_measures(x, threshold) for x in (a, b))
-        results = [compare(m, measures_a[m], measures_b[m]) for m in measures_a]
+        measures_a, measures_b = (
+            replicate_measures(x, threshold if threshold is not None else
+                               goal_of(x.config_data())) for x in (a, b))
     except ValueError as error:
         fail(str(error))
+    rows, refusals = [], []
+    for measure in measures_a:
+        try:
+            c = compare(measure, measures_a[measure], measures_b[measure])
+        except ValueError as error:
+            refusals.append(str(error))
+            rows.append([measure, "-", "-", "-", "-", "-", "not enough values"])
+            continue
+        rows.append([c.measure, f"{c.median_a:.1f}", f"{c.median_b:.1f}", f"{c.difference:.1f}",
+                     f"[{c.low:.1f}, {c.high:.1f}]", f"{c.p_value:.3g}", f"{c.n_a}/{c.n_b}"])
+    if len(refusals) == len(rows):
+        fail(refusals[0])
     typer.echo(f"A: {name_a}\nB: {name_b}")
     headers = ["measure", "median A", "median B", "A - B", "95 % bootstrap", "Mann-Whitney p",
                "reps A/B"]
-    rows = [[c.measure, f"{c.median_a:.1f}", f"{c.median_b:.1f}", f"{c.difference:.1f}",
-             f"[{c.low:.1f}, {c.high:.1f}]", f"{c.p_value:.3g}", f"{c.n_a}/{c.n_b}"]
-            for c in results]
     print_table(headers, rows, markdown, "A against B, one value per replicate")
 
 

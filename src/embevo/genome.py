@@ -22,6 +22,8 @@ SPEED_LEVEL_PARAMETER = (1, 7, 9, 11, 14, 17, 20, 23, 26, 29, 32)
 SPEED_LEVEL_VELOCITY = (0.0, 0.02, 0.05, 0.08, 0.10, 0.13, 0.15, 0.17, 0.20, 0.23, 0.26)
 """Table 1: wheel velocity in m/s for speed levels 0..10."""
 MAX_SPEED_LEVEL = len(SPEED_LEVEL_VELOCITY) - 1
+PER_FULL_SPEED = 1.0 / SPEED_LEVEL_VELOCITY[MAX_SPEED_LEVEL]
+"""A velocity times this is its share of full speed (what the cruise fitness reads)."""
 
 FAST_GENES = 10
 MEDIUM_GENES = 6

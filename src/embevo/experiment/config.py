@@ -25,8 +25,10 @@ from pydantic import (
 )
 
 from embevo.experiment.handdesigned import HAND_DESIGNED_GROUPS
+from embevo.experiment.references import CONSTANT_INITS
 from embevo.fitness import COMMAND_NAMES, FITNESS_PRESETS, FitnessRules, resolve_rules
 from embevo.genome import REGIONS, ChromosomeLayout
+from embevo.monitor.navigation import DEFAULT_THRESHOLDS as NAVIGATES
 from embevo.radio.frames import MAX_CHROMOSOME_BITS, MAX_ROBOT_ID
 from embevo.ramnet import CODE_COUNT, NetworkSpec
 from embevo.selection import STRATEGIES
@@ -73,8 +75,13 @@ class ExperimentSection(_Section):
 
 
 class PopulationSection(_Section):
+    """The team, how its chromosomes start (at random, the hand-designed controller, or a
+    network that always gives one command: a reference) and what drives the robots (their
+    networks, or the sensor-blind random walk, a reference that ignores the network)."""
+
     robots: Annotated[int, Field(ge=2, le=MAX_ROBOT_ID)] = 6
-    init: Literal["random", "hand-designed"] = "random"
+    init: Literal["random", "hand-designed", *CONSTANT_INITS] = "random"
+    controller: Literal["network", "random-walk"] = "network"
 
 
 class NetworkSection(_Section):
@@ -138,6 +145,10 @@ class FitnessSection(_Section):
     clear_needs_moving: bool | None = None
     streak_mode: Literal["block", "per-second"] | None = None
     streak_break_seconds: Annotated[float, Field(ge=0, le=10_000)] | None = None
+    turn_commands: list[CommandName] | None = None
+    turn_seconds: Annotated[float, Field(ge=0, le=10_000)] | None = None
+    turn_penalty: int | None = None
+    cruise_reward: int | None = None
 
     def resolved(self) -> FitnessRules:
         """The rule set this section names."""
@@ -172,6 +183,23 @@ class RecordSection(_Section):
     trajectory_replicates: list[Annotated[int, Field(ge=0)]] = [0]
 
 
+Share = Annotated[float, Field(ge=0.0, le=1.0)]
+
+
+class NavigationSection(_Section):
+    """The thresholds of the observer's verdict "navigates" (`monitor.navigation`): a
+    replicate's population navigates in a generation when, over its live robots, all
+    hold. The defaults come from the hand-designed controller (docs/reproduction.md)."""
+
+    joint_coverage: Share = NAVIGATES["joint_coverage"]
+    coverage: Share = NAVIGATES["coverage"]
+    loop_share: Share = NAVIGATES["loop_share"]
+    collisions_per_minute: Annotated[float, Field(ge=0.0, le=10_000)] = NAVIGATES[
+        "collisions_per_minute"]
+    metres_per_minute: Annotated[float, Field(ge=0.0, le=10_000)] = NAVIGATES[
+        "metres_per_minute"]
+
+
 class Config(_Section):
     """A whole experiment: every section has defaults, so a file names only changes."""
 
@@ -185,6 +213,7 @@ class Config(_Section):
     radio: RadioSection = RadioSection()
     faults: FaultsSection = FaultsSection()
     record: RecordSection = RecordSection()
+    navigation: NavigationSection = NavigationSection()
 
     @model_validator(mode="after")
     def _runnable(self) -> Config:
@@ -209,9 +238,13 @@ def runnable_problems(config: Config) -> list[str]:
     if bits > MAX_CHROMOSOME_BITS:
         problems.append(f"network.inputs: a chromosome of {bits} bits (groups x neurons x "
                         f"2^inputs + 26); a mating call carries at most {MAX_CHROMOSOME_BITS}")
-    if config.population.init == "hand-designed" and n.groups < HAND_DESIGNED_GROUPS:
+    init = config.population.init
+    if init == "hand-designed" and n.groups < HAND_DESIGNED_GROUPS:
         problems.append(f"population.init: 'hand-designed' needs network.groups >= "
                         f"{HAND_DESIGNED_GROUPS} (FF..TLS2), got {n.groups}")
+    if init in CONSTANT_INITS and CONSTANT_INITS[init] >= n.groups:
+        problems.append(f"population.init: {init!r} needs network.groups >= "
+                        f"{CONSTANT_INITS[init] + 1}, got {n.groups}")
     for i, dead in enumerate(config.faults.dead):
         if dead.robot > robots:
             problems.append(f"faults.dead.{i}.robot: robot {dead.robot} is not in the team "

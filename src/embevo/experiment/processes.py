@@ -42,6 +42,7 @@ from embevo.experiment.runner import (
     replicate_connectivity,
     strategy_params,
 )
+from embevo.fitness import COMMAND_SET_FIELDS
 from embevo.genome import MAX_SPEED_LEVEL, ChromosomeLayout
 from embevo.monitor.store import (
     STORE_NAME,
@@ -49,6 +50,7 @@ from embevo.monitor.store import (
     RobotRecord,
     SeasonRecord,
     Store,
+    finite_or_none,
 )
 from embevo.radio.frames import Channel, FrameError, decode
 from embevo.radio.mqtt import TOPIC, Broker, BrokerError, connect, nodelay
@@ -63,6 +65,7 @@ from embevo.robot.process import (
 )
 from embevo.seeding import child
 from embevo.world.arena import load_arena
+from embevo.world.exploration import joint_coverage
 from embevo.world.recording import Recording, buffers
 from embevo.world.season import COLLISIONS
 
@@ -231,11 +234,17 @@ class WorldProcess:
         for i in sorted(self.alive):
             c.publish(senses_topic(i), Senses(steps, 0, executed[i - 1], collided[i - 1],
                                               True, mating_at).pack(), qos=0)
+        seen = world.exploration()
+        live = [i in self.alive for i in range(1, robots + 1)]
         c.publish(f"{ROOT}/world/season", json.dumps({
             "alive": sorted(self.alive),
             "collisions": world.status[0, :, COLLISIONS].tolist(),
             "distance": distance[0].tolist(),
-            "command_steps": score[0, :, -(COMMAND_COUNT + 1):].tolist()}), qos=1)
+            "command_steps": score[0, :, -(COMMAND_COUNT + 1):].tolist(),
+            "coverage": seen.coverage[0].tolist(),
+            "loop_share": [finite_or_none(v) for v in seen.loop_share[0]],
+            "joint_coverage": joint_coverage(seen.visited[0].reshape(robots, -1),
+                                             world.reachable, live)}), qos=1)
 
     def _commands(self, c: mqtt.Client, inbox: Inbox, t: int, ask: dict[int, bytes],
                   until: float | None) -> dict[int, int]:
@@ -333,7 +342,8 @@ class MonitorProcess:
         length = ((frames[-1].time - frames[0].time) / self.time_scale
                   + channel.airtime(len(frames[-1].data)) if frames else 0.0)
         damaged = sum(f.damaged for f in frames)
-        store.write_generation(g, rows, [SeasonRecord(0, g, length, len(frames), 0, 0, damaged)],
+        store.write_generation(g, rows, [SeasonRecord(0, g, length, len(frames), 0, 0, damaged,
+                                                      season.get("joint_coverage"))],
                                frames, [], b"")
         return g
 
@@ -351,14 +361,15 @@ class MonitorProcess:
         collisions = int(season["collisions"][i - 1])
         distance = float(season["distance"][i - 1])
         steps = tuple(int(n) for n in season["command_steps"][i - 1])
+        seen = (season["coverage"][i - 1], season["loop_share"][i - 1])
         if report is None:
             return RobotRecord(0, g, i, 0, 0.0, "dead", None, b"", b"", collisions, distance,
-                               steps)
+                               steps, *seen)
         bits = bytes(int(ch) for ch in report.get("chromosome", ""))
         mask = bytes(int(ch) for ch in report.get("mask", ""))
         return RobotRecord(0, g, i, int(report["fitness"]), float(report["score"]),
                            str(report["role"]), report.get("partner"), bits, mask, collisions,
-                           distance, steps)
+                           distance, steps, *seen)
 
 
 def well_formed(report: dict) -> bool:
@@ -379,7 +390,7 @@ def robot_birth(config: Config, robot_id: int, b: int = 0) -> dict:
     rules = robot.evolution.rules
     spec = robot.navigation.spec
     fitness = dataclasses.asdict(config.fitness.resolved())
-    for name in ("punished_commands", "streak_commands"):
+    for name in COMMAND_SET_FIELDS:
         fitness[name] = sorted(fitness[name])
     e = config.evolution
     return {
@@ -466,6 +477,10 @@ def run_processes(config: Config, out: Path, broker: Broker | None = None,
     """Run the config's replicate 0 as processes: a monitor, a world and one process per
     robot, on `broker` (or a mosquitto of its own). Returns the generations recorded."""
     out = Path(out)
+    if config.population.controller != "network":
+        raise ProcessError(f"population.controller {config.population.controller!r} is a "
+                           "reference stepped in the world, not an embedded controller: it "
+                           "runs in one process only (embevo run without --processes)")
     refusal = f"{out} already holds a run; use --force to overwrite it"
     runfolder.check_new(out, STORE_NAME, force, refusal)
     if broker is not None:

@@ -25,6 +25,7 @@ from embevo.experiment.checkpoint import CheckpointError, pack_checkpoint, unpac
 from embevo.experiment.config import Config, ConfigError, parse_config
 from embevo.experiment.handdesigned import hand_designed_network
 from embevo.experiment.mating import run_mating_season
+from embevo.experiment.references import CONSTANT_INITS, constant_network
 from embevo.genome import ChromosomeLayout, network_genes
 from embevo.monitor.listener import Listener
 from embevo.monitor.store import (
@@ -47,6 +48,7 @@ from embevo.selection import make_strategy
 from embevo.world import BatchWorld, SensorModel
 from embevo.world.arena import Arena, ArenaError, build_arena, load_arena
 from embevo.world.batch import SeasonResult
+from embevo.world.exploration import joint_coverage
 from embevo.world.placement import NoRoomError
 from embevo.world.recording import Recording, Trajectory
 
@@ -129,8 +131,10 @@ def initial_chromosomes(config: Config, layout: ChromosomeLayout, spec: NetworkS
     regions = config.evolution.regions
     chromosomes = [layout.random_chromosome(regions, rng)
                    for _ in range(config.population.robots)]
-    if config.population.init == "hand-designed":
-        network = hand_designed_network(spec, connectivity)
+    init = config.population.init
+    if init == "hand-designed" or init in CONSTANT_INITS:
+        network = (hand_designed_network(spec, connectivity) if init == "hand-designed"
+                   else constant_network(spec, CONSTANT_INITS[init]))
         for bits in chromosomes:
             bits[layout.region("network")] = network
     return chromosomes
@@ -358,7 +362,7 @@ class Run:
             length, fitness = self._mating_season(g, k, rep, season)
             lengths.append(length)
             clock = self._lap("mating", clock)
-            seasons.append(self._season_record(g, b, rep, length))
+            seasons.append(self._season_record(g, k, b, rep, length, season))
             frames += self._frame_records(g, b, rep)
             rep.medium.settle()
             robots += self._robot_records(g, k, b, rep, season, fitness, evaluated)
@@ -399,7 +403,8 @@ class Run:
         networks = Networks(self.spec, np.stack([rep.connectivity for rep in self.replicates]),
                             np.array(bits, dtype=np.uint8))
         self.world.configure(enabled=np.array(enabled), levels=np.array(levels),
-                             networks=networks)
+                             networks=networks,
+                             walkers=self.config.population.controller == "random-walk")
 
     def _working_season(self) -> SeasonResult:
         """The working season in every arena, recorded where the config asks."""
@@ -417,11 +422,16 @@ class Run:
         return run_mating_season([r.evolution for r in rep.robots], rep.medium, g,
                                  fitness), fitness
 
-    @staticmethod
-    def _season_record(g: int, b: int, rep: Replicate, length: float) -> SeasonRecord:
+    def _season_record(self, g: int, k: int, b: int, rep: Replicate, length: float,
+                       season: SeasonResult) -> SeasonRecord:
+        """Replicate b's seasons: the mating season's radio counts, and the working
+        season's joint coverage by its live robots."""
         stats = rep.medium.stats
+        live = [rep.medium.alive(r.robot_id) for r in rep.robots]
+        joint = joint_coverage(season.exploration.visited[k].reshape(len(live), -1),
+                               self.world.reachable, live)
         return SeasonRecord(b, g, length, stats.sent, stats.collided, stats.lost,
-                            stats.damaged)
+                            stats.damaged, joint)
 
     @staticmethod
     def _frame_records(g: int, b: int, rep: Replicate) -> list[FrameRecord]:
@@ -452,7 +462,9 @@ class Run:
                 outcome.partner if outcome else None,
                 pack_bits(chromosome), pack_bits(control.marked),
                 int(season.collisions[k, i]), float(season.distance[k, i]),
-                tuple(int(n) for n in season.command_steps[k, i])))
+                tuple(int(n) for n in season.command_steps[k, i]),
+                float(season.exploration.coverage[k, i]),
+                float(season.exploration.loop_share[k, i])))
             control.outcomes.clear()
             robot.reconfigure()
         return rows
@@ -462,7 +474,8 @@ class Run:
             return []
         return [(self.ids[k], g, t.every, arrays_to_bytes(pose=t.pose[n], command=t.command[n],
                                                           touching=t.touching[n],
-                                                          code=t.code[n]))
+                                                          code=t.code[n],
+                                                          visited=t.visited[n]))
                 for n, k in enumerate(t.arenas)]
 
     def _summary(self, g: int, season: SeasonResult, lengths: list[float]) -> GenerationSummary:

@@ -1,8 +1,10 @@
 """The per-generation logbook of a run or a sweep: the table a user loads into pandas.
 
 One row per (grid point, replicate, generation): the population's fitness average, std,
-min, max and best (the best robot's fitness, the figures' BestRob), and the mean distance
-(m) and collisions per live robot in that working season. Dead robots count nowhere.
+min, max and best (the best robot's fitness, the figures' BestRob); the mean distance (m),
+collisions, coverage and loop share per live robot in that working season; the joint
+coverage of the population; and the observer's verdict, whether the population navigates
+(1 or 0; `monitor.navigation`). Dead robots count nowhere.
 """
 
 from __future__ import annotations
@@ -14,16 +16,25 @@ from pathlib import Path
 
 import numpy as np
 
+from embevo.monitor.navigation import replicate_navigation
+
 COLUMNS = ("point", "label", "replicate", "generation", "robots", "average", "std", "min",
-           "max", "best", "distance", "collisions")
+           "max", "best", "distance", "collisions", "coverage", "loop_share", "joint_coverage",
+           "navigates")
+MEANS = ("distance", "collisions", "coverage", "loop_share")
+"""The per-robot measures the logbook gives as means over live robots."""
+
+
+def _finite(value: float) -> float | None:
+    return float(value) if np.isfinite(value) else None
 
 
 def logbook_rows(store, point: int | None = None, label: str = "") -> Iterator[tuple]:
     """The logbook rows of a run store or of one grid point's view."""
     for b in store.replicates():
         fitness = store.per_robot(b, "fitness")
-        distance = store.per_robot(b, "distance")
-        collisions = store.per_robot(b, "collisions")
+        means = [store.per_robot(b, column) for column in MEANS]
+        seen = replicate_navigation(store, b)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
             for g in range(len(fitness)):
@@ -32,8 +43,8 @@ def logbook_rows(store, point: int | None = None, label: str = "") -> Iterator[t
                 yield (point, label, b, g + 1, int(live.sum()),
                        *(float(x) if len(f) else None for x in
                          (f.mean(), f.std(), f.min(), f.max(), f.max())),
-                       float(np.nanmean(distance[g])) if len(f) else None,
-                       float(np.nanmean(collisions[g])) if len(f) else None)
+                       *(_finite(np.nanmean(m[g])) if len(f) else None for m in means),
+                       _finite(seen.joint_coverage[g]), int(seen.navigates[g]))
 
 
 def write_logbook(rows: list[tuple], path: Path, form: str) -> Path:
@@ -49,7 +60,8 @@ def write_logbook(rows: list[tuple], path: Path, form: str) -> Path:
     import pyarrow.parquet as pq
 
     columns = list(zip(*rows, strict=True)) if rows else [[] for _ in COLUMNS]
-    types = [pa.int64(), pa.string(), pa.int64(), pa.int64(), pa.int64(), *[pa.float64()] * 7]
+    types = [pa.int64(), pa.string(), pa.int64(), pa.int64(), pa.int64(), *[pa.float64()] * 10,
+             pa.int64()]
     table = pa.table({name: pa.array(list(values), type=kind)
                       for name, values, kind in zip(COLUMNS, columns, types, strict=True)})
     pq.write_table(table, path)

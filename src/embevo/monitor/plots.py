@@ -19,6 +19,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Polygon
 
+from embevo.monitor.navigation import navigation
 from embevo.monitor.stats import behaviour, curves, population_curves, rules_maximum
 from embevo.monitor.store import Store
 from embevo.world.arena import Arena, box_corners, build_arena
@@ -96,35 +97,51 @@ def avrn_plot(store: Store, title: str, replicate: int = 0) -> Figure:
     return figure
 
 
-BEHAVIOUR_PANELS = (("distance_per_minute", "distance (m / min)"),
-                    ("collisions_per_minute", "collisions / min"),
-                    ("ff_share", "share of time under FF"))
+BEHAVIOUR_PANELS = (
+    ("distance (m / min)", (("distance_per_minute", "mean robot"),)),
+    ("collisions / min", (("collisions_per_minute", "mean robot"),)),
+    ("share of time under FF", (("ff_share", "mean robot"),)),
+    ("coverage of the arena", (("coverage", "median robot"), ("joint_coverage", "joint"))),
+    ("loop share", (("loop_share", "median robot"),)),
+)
+"""The behaviour figure's panels: a label, then the series drawn in it (a field of
+`stats.ReplicateBehaviour` or `navigation.Navigation`, and its legend)."""
+SERIES_COLOURS = ("tab:green", "tab:purple")
 
 
 def behaviour_plot(store: Store, title: str) -> Figure:
-    """What the chapter's observers saw: distance and collisions a minute and the share of
-    time under FF, per generation. One replicate: the population mean; several: the
-    median of the replicates' population means with its interquartile band."""
-    acts = behaviour(store)
+    """What the chapter's observers saw: metres and collisions a minute and the share of
+    time under FF (means over live robots), the coverage of the arena (median robot, and
+    joint) and the share of time spent going round in small circles (median robot), per
+    generation; and, over several replicates, in how many the population navigates. One
+    replicate: its values; several: the median of the replicates' values with its
+    interquartile band."""
+    acts, seen = behaviour(store), navigation(store)
     length = min(len(a.ff_share) for a in acts)
     generations = np.arange(1, length + 1)
-    figure = new_figure(9, 7.5)
-    panels = figure.subplots(len(BEHAVIOUR_PANELS), 1, sharex=True)
-    for axes, (key, label) in zip(panels, BEHAVIOUR_PANELS, strict=True):
-        series = np.stack([getattr(a, key)[:length] for a in acts])
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)
-            q1, median, q3 = np.nanpercentile(series, [25, 50, 75], axis=0)
-        name = "population mean" if len(acts) == 1 else (
-            f"median of {len(acts)} replicates' population means")
-        axes.plot(generations, median, color="tab:green", lw=1.5, label=name)
-        if len(acts) > 1:
-            axes.fill_between(generations, q1, q3, color="tab:green", alpha=0.2,
-                              label="interquartile range")
+    figure = new_figure(9, 11.5)
+    panels = figure.subplots(len(BEHAVIOUR_PANELS) + 1, 1, sharex=True)
+    several = len(acts) > 1
+    for axes, (label, series) in zip(panels, BEHAVIOUR_PANELS, strict=False):
+        for (key, legend), colour in zip(series, SERIES_COLOURS, strict=False):
+            source = acts if hasattr(acts[0], key) else seen
+            values = np.stack([getattr(a, key)[:length] for a in source])
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)
+                q1, median, q3 = np.nanpercentile(values, [25, 50, 75], axis=0)
+            name = f"{legend}, median of {len(acts)} replicates" if several else legend
+            axes.plot(generations, median, color=colour, lw=1.5, label=name)
+            if several:
+                axes.fill_between(generations, q1, q3, color=colour, alpha=0.2)
         axes.set_ylabel(label)
         axes.grid(alpha=0.3)
+        axes.legend(loc="upper right", fontsize=7)
+    navigating = np.mean([n.navigates[:length] for n in seen], axis=0)
+    axes = panels[-1]
+    axes.step(generations, 100 * navigating, where="mid", color="black", lw=1.2)
+    axes.set(ylabel="replicates navigating (%)", ylim=(-5, 105))
+    axes.grid(alpha=0.3)
     panels[0].set_title(f"{title}: what the robots did")
-    panels[0].legend(loc="upper right", fontsize=7)
     panels[-1].set_xlabel("generation")
     figure.text(0.01, -0.02, caption(store.config_data()), fontsize=7, color="dimgray")
     return figure

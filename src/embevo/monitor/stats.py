@@ -12,9 +12,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from embevo.fitness import resolve_rules
+from embevo.monitor.navigation import Navigation, navigation
 from embevo.monitor.store import COMMAND_COLUMNS, Store
 
-CHECKPOINTS = (30, 60, 120)
+CHECKPOINTS = (1, 30, 60, 120)
+"""The generations the report shows (with the last one, when it is none of these)."""
 DROP = 100
 
 
@@ -87,18 +89,57 @@ Stat = tuple[float, float, float]
 
 
 @dataclass(frozen=True)
+class Checkpoint:
+    """One generation of an experiment, median [IQR] over replicates: fitness (population
+    average, best robot), what the robots did (metres and collisions a minute and FF
+    share, means over live robots), what the observer saw (coverage and loop share of
+    the median robot, joint coverage) and in how many replicates the population
+    navigates."""
+
+    generation: int
+    average: Stat
+    best: Stat
+    metres_per_minute: Stat
+    collisions_per_minute: Stat
+    ff_share: Stat
+    coverage: Stat
+    loop_share: Stat
+    joint_coverage: Stat
+    navigating: int
+
+
+@dataclass(frozen=True)
 class ExperimentSummary:
-    """What the report shows of one experiment; `at[g]` is (average, best) and
-    `doing[g]` (distance a minute, collisions a minute, FF share) at generation g."""
+    """What the report shows of one experiment: its checkpoint generations, the first
+    generation whose average reaches the threshold (median, and in how many replicates),
+    and the best robot's drops."""
 
     name: str
     replicates: int
     generations: int
-    at: dict[int, tuple[Stat, Stat] | None]
+    checkpoints: list[Checkpoint]
     first_reach: tuple[float | None, int]
     drops: Stat
     drops_per_100: float
-    doing: dict[int, tuple[Stat, Stat, Stat] | None]
+
+
+def report_generations(generations: int) -> list[int]:
+    """The checkpoint generations a run of `generations` generations has, and its last."""
+    shown = [g for g in CHECKPOINTS if g <= generations]
+    return shown if generations in shown else [*shown, generations]
+
+
+def checkpoint(g: int, reps: list[ReplicateCurves], acts: list[ReplicateBehaviour],
+               seen: list[Navigation]) -> Checkpoint:
+    """Generation g (1-based) of an experiment's replicates."""
+    i = g - 1
+    return Checkpoint(
+        g, median_iqr([r.average[i] for r in reps]), median_iqr([r.best[i] for r in reps]),
+        *(median_iqr([getattr(a, key)[i] for a in acts])
+          for key in ("distance_per_minute", "collisions_per_minute", "ff_share")),
+        *(median_iqr([getattr(n, key)[i] for n in seen])
+          for key in ("coverage", "loop_share", "joint_coverage")),
+        int(sum(bool(n.navigates[i]) for n in seen)))
 
 
 def summarise(name: str, store: Store, threshold: float = 4500.0) -> ExperimentSummary:
@@ -107,24 +148,15 @@ def summarise(name: str, store: Store, threshold: float = 4500.0) -> ExperimentS
     if not reps:
         raise ValueError(f"{store.path} holds no finished generation")
     generations = min(len(r.average) for r in reps)
-    at: dict = {}
-    for g in CHECKPOINTS:
-        at[g] = None if generations < g else (
-            median_iqr([r.average[g - 1] for r in reps]),
-            median_iqr([r.best[g - 1] for r in reps]))
-    acts = behaviour(store)
-    doing: dict = {}
-    for g in CHECKPOINTS:
-        doing[g] = None if generations < g else tuple(
-            median_iqr([getattr(a, key)[g - 1] for a in acts])
-            for key in ("distance_per_minute", "collisions_per_minute", "ff_share"))
+    acts, seen = behaviour(store), navigation(store)
     reached = [first_reaching(r.average[:generations], threshold) for r in reps]
     hits = [x for x in reached if x is not None]
     drops = [best_drops(r.best[:generations]) for r in reps]
     return ExperimentSummary(
-        name, len(reps), generations, at,
+        name, len(reps), generations,
+        [checkpoint(g, reps, acts, seen) for g in report_generations(generations)],
         (float(np.median(hits)) if hits else None, len(hits)),
-        median_iqr(drops), 100.0 * float(np.mean(drops)) / max(1, generations - 1), doing)
+        median_iqr(drops), 100.0 * float(np.mean(drops)) / max(1, generations - 1))
 
 
 NEAR_MAXIMUM = 0.75
@@ -134,14 +166,25 @@ STILL = 1.0
 """Metres a minute under which a robot has hardly moved."""
 
 
+CIRCLING = 0.5
+"""Loop share of the median robot above which a population goes round in circles."""
+
+
 def rules_maximum(config: dict) -> int:
     """The best score the run's fitness rules allow in one working season."""
     return resolve_rules(**config["fitness"]).maximum(config["season"]["seconds"])
 
 
+def goal_of(config: dict) -> float:
+    """The population average the run's rules call near the maximum (the chapter's 4500
+    for its rules; the same share of the way for any other rule set)."""
+    return resolve_rules(**config["fitness"]).goal(config["season"]["seconds"])
+
+
 def movement_warning(store: Store) -> str | None:
     """A warning when the last generation scores near the maximum while its robots barely
-    move: the fitness rules are being exploited, not navigation learned."""
+    move, or while they go round in circles: the fitness rules are being exploited, not
+    navigation learned."""
     config = store.config_data()
     reps, acts = curves(store), behaviour(store)
     if not reps or not len(reps[0].average):
@@ -153,8 +196,18 @@ def movement_warning(store: Store) -> str | None:
         warnings.simplefilter("ignore", RuntimeWarning)
         average = float(np.nanmedian([r.average[-1] for r in reps]))
         moved = float(np.nanmedian([a.distance_per_minute[-1] for a in acts]))
-    if average >= near and moved < STILL:
+        seen = navigation(store)
+        looping = float(np.nanmedian([n.loop_share[-1] for n in seen]))
+        covered = float(np.nanmedian([n.coverage[-1] for n in seen]))
+    if average < near:
+        return None
+    if moved < STILL:
         return (f"high fitness without movement: the last generation averages {average:.0f} "
                 f"of at most {top} while its robots travel {moved:.2f} m a minute; check the "
                 "fitness rules")
+    if looping > CIRCLING:
+        return (f"high fitness while circling (loop share {100 * looping:.0f} %): the last "
+                f"generation averages {average:.0f} of at most {top} while the median robot "
+                f"goes round in small circles and covers {100 * covered:.1f} % of the arena; "
+                "check the fitness rules")
     return None

@@ -17,6 +17,7 @@ from __future__ import annotations
 import contextlib
 import io
 import json
+import math
 import os
 import sqlite3
 import zipfile
@@ -31,6 +32,10 @@ from embevo.fitness import COMMAND_NAMES
 COMMAND_COLUMNS = tuple(f"steps_{name}" for name in COMMAND_NAMES)
 """The robots table's columns of steps under each command (FF .. TLL, RESCUE)."""
 STEP_COLUMNS = ", ".join(f"{column} INTEGER" for column in COMMAND_COLUMNS)
+EXPLORATION_COLUMNS = {"robots": ("coverage", "loop_share"), "seasons": ("joint_coverage",)}
+"""The observer's exploration measures (`world.exploration`), the last columns of their
+tables. A store written before embevo recorded them lacks them: readers read them as
+missing (NaN), and a writer that resumes it adds them (NULL in the older rows)."""
 
 SCHEMA = f"""
 CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
@@ -38,11 +43,12 @@ CREATE TABLE IF NOT EXISTS robots (
     replicate INTEGER, generation INTEGER, robot INTEGER,
     fitness INTEGER, score REAL, role TEXT, partner INTEGER,
     chromosome BLOB, mask BLOB, collisions INTEGER, distance REAL, {STEP_COLUMNS},
+    coverage REAL, loop_share REAL,
     PRIMARY KEY (replicate, generation, robot));
 CREATE TABLE IF NOT EXISTS seasons (
     replicate INTEGER, generation INTEGER, mating_seconds REAL,
     frames_sent INTEGER, frames_collided INTEGER, frames_lost INTEGER,
-    frames_damaged INTEGER, PRIMARY KEY (replicate, generation));
+    frames_damaged INTEGER, joint_coverage REAL, PRIMARY KEY (replicate, generation));
 CREATE TABLE IF NOT EXISTS frames (
     replicate INTEGER, generation INTEGER, idx INTEGER, time REAL,
     source INTEGER, kind TEXT, damaged INTEGER, data BLOB,
@@ -55,8 +61,11 @@ CREATE TABLE IF NOT EXISTS checkpoint (
 """
 
 SCHEMA_TABLES = ("meta", "robots", "seasons", "frames", "trajectories", "checkpoint")
-ROBOT_MEASURES = ("fitness", "score", "collisions", "distance", *COMMAND_COLUMNS)
-ROBOT_COLUMNS = 11 + len(COMMAND_COLUMNS)
+ROBOT_MEASURES = ("fitness", "score", "collisions", "distance", *COMMAND_COLUMNS,
+                  *EXPLORATION_COLUMNS["robots"])
+SEASON_MEASURES = ("mating_seconds", *EXPLORATION_COLUMNS["seasons"])
+ROBOT_COLUMNS = 11 + len(COMMAND_COLUMNS) + len(EXPLORATION_COLUMNS["robots"])
+SEASON_COLUMNS = 7 + len(EXPLORATION_COLUMNS["seasons"])
 STORE_NAME = "records.sqlite"
 META_KEYS = ("config", "arena", "embevo")
 """What every store's meta holds."""
@@ -78,7 +87,9 @@ class RobotRecord:
 
     `chromosome` is the one evaluated in the working season; `mask` the back-mutation
     mask after the mating season (empty without back-mutation prevention);
-    `command_steps` the control periods it spent under FF .. TLL and RESCUE.
+    `command_steps` the control periods it spent under FF .. TLL and RESCUE; `coverage`
+    and `loop_share` what the observer saw of its exploration (`world.exploration`; loop
+    share None for a season shorter than a loop window).
     """
 
     replicate: int
@@ -93,13 +104,24 @@ class RobotRecord:
     collisions: int
     distance: float
     command_steps: tuple[int, ...]
+    coverage: float | None
+    loop_share: float | None
 
     def row(self) -> tuple:
-        return (*fields_of(self)[:-1], *self.command_steps)
+        values = fields_of(self)
+        return (*values[:11], *self.command_steps, *(finite_or_none(v) for v in values[12:]))
+
+
+def finite_or_none(value: float | None) -> float | None:
+    """A measure as SQLite keeps it: NaN (no value) as NULL."""
+    return None if value is None or math.isnan(value) else float(value)
 
 
 @dataclass(frozen=True)
 class SeasonRecord:
+    """One replicate's seasons in one generation: the mating season's length and radio
+    counts, and the population's joint coverage of the working season (live robots)."""
+
     replicate: int
     generation: int
     mating_seconds: float
@@ -107,6 +129,10 @@ class SeasonRecord:
     frames_collided: int
     frames_lost: int
     frames_damaged: int
+    joint_coverage: float | None
+
+    def row(self) -> tuple:
+        return (*fields_of(self)[:-1], finite_or_none(self.joint_coverage))
 
 
 @dataclass(frozen=True)
@@ -147,10 +173,10 @@ def bytes_to_arrays(data: bytes) -> dict[str, np.ndarray]:
         return {name: npz[name] for name in npz.files}
 
 
-def check_measure(column: str) -> str:
-    """`column` if it is a per-robot measure of the robots table."""
-    if column not in ROBOT_MEASURES:
-        raise ValueError(f"unknown measure {column!r}; allowed: {', '.join(ROBOT_MEASURES)}")
+def check_measure(column: str, measures: Sequence[str] = ROBOT_MEASURES) -> str:
+    """`column` if it is one of `measures` (per robot in the robots table by default)."""
+    if column not in measures:
+        raise ValueError(f"unknown measure {column!r}; allowed: {', '.join(measures)}")
     return column
 
 
@@ -161,8 +187,17 @@ def measure_table(rows: Sequence[tuple]) -> np.ndarray:
         return np.zeros((0, 0))
     out = np.full((max(r[0] for r in rows) + 1, max(r[1] for r in rows)), np.nan)
     for g, robot, role, value in rows:
-        if role != "dead":
+        if role != "dead" and value is not None:
             out[g, robot - 1] = value
+    return out
+
+
+def season_series(rows: Sequence[tuple]) -> np.ndarray:
+    """(generations,) from rows of (generation, value), NaN for what is missing."""
+    out = np.full(max((r[0] for r in rows), default=-1) + 1, np.nan)
+    for g, value in rows:
+        if value is not None:
+            out[g] = value
     return out
 
 
@@ -197,6 +232,7 @@ class Records:
 
     def __init__(self, path: Path, db: sqlite3.Connection, readonly: bool) -> None:
         self.path, self._db, self.readonly = Path(path), db, readonly
+        self._known_columns: dict[str, set[str]] = {}
 
     @contextlib.contextmanager
     def _guard(self, doing: str) -> Iterator[None]:
@@ -211,6 +247,29 @@ class Records:
             with contextlib.suppress(sqlite3.DatabaseError):
                 self._db.execute("PRAGMA journal_mode=DELETE")
         self._db.close()
+
+    def columns(self, table: str) -> tuple[str, ...]:
+        """The columns of one of the store's tables, in order."""
+        with self._guard("read its tables"):
+            return tuple(row[1] for row in self._db.execute(f"PRAGMA table_info({table})"))
+
+    def has_measure(self, table: str, column: str) -> bool:
+        """Whether the store records `column` (a store written before embevo recorded the
+        exploration measures lacks them)."""
+        if table not in self._known_columns:
+            self._known_columns[table] = set(self.columns(table))
+        return column in self._known_columns[table]
+
+    def add_missing_columns(self) -> None:
+        """Give a store written by an older embevo the exploration columns (NULL in its
+        older rows), so that a resumed run records them from then on."""
+        with self._guard("add the exploration columns"), self._db:
+            for table, names in EXPLORATION_COLUMNS.items():
+                present = set(self.columns(table))
+                for name in names:
+                    if name not in present:
+                        self._db.execute(f"ALTER TABLE {table} ADD COLUMN {name} REAL")
+        self._known_columns = {}
 
     def query(self, sql: str, args: Sequence[object] = ()) -> list[tuple]:
         """Rows of a read query, with damage reported as a `StoreError`."""
@@ -258,6 +317,7 @@ class Store(Records):
         with store._guard("open it for writing"):
             db.execute("PRAGMA journal_mode=WAL")
             db.execute("PRAGMA synchronous=NORMAL")
+        store.add_missing_columns()
         return store
 
     @classmethod
@@ -314,8 +374,8 @@ class Store(Records):
         with self._guard(f"write generation {generation + 1}"), self._db:
             self._db.executemany(f"INSERT INTO robots VALUES ({','.join('?' * ROBOT_COLUMNS)})",
                                  (r.row() for r in robots))
-            self._db.executemany("INSERT INTO seasons VALUES (?,?,?,?,?,?,?)",
-                                 (fields_of(s) for s in seasons))
+            self._db.executemany(f"INSERT INTO seasons VALUES ({','.join('?' * SEASON_COLUMNS)})",
+                                 (s.row() for s in seasons))
             self._db.executemany("INSERT INTO frames VALUES (?,?,?,?,?,?,?,?)",
                                  (fields_of(f) for f in frames))
             self._db.executemany("INSERT INTO trajectories VALUES (?,?,?,?)", trajectories)
@@ -339,10 +399,21 @@ class Store(Records):
 
     def per_robot(self, replicate: int, column: str) -> np.ndarray:
         """(generations, robots) of one robots-table column of one replicate, as float,
-        NaN where the robot was dead: a dead robot's supervisor scores nobody."""
+        NaN where the robot was dead (a dead robot's supervisor scores nobody) and where
+        the store does not record it."""
+        value = check_measure(column) if self.has_measure("robots", column) else "NULL"
         return measure_table(self.query(
-            f"SELECT generation, robot, role, {check_measure(column)} FROM robots "
+            f"SELECT generation, robot, role, {value} FROM robots "
             "WHERE replicate = ? ORDER BY generation, robot", (replicate,)))
+
+    def per_season(self, replicate: int, column: str) -> np.ndarray:
+        """(generations,) of one seasons-table column of one replicate, NaN where the
+        store does not record it."""
+        value = (check_measure(column, SEASON_MEASURES)
+                 if self.has_measure("seasons", column) else "NULL")
+        return season_series(self.query(
+            f"SELECT generation, {value} FROM seasons WHERE replicate = ? ORDER BY generation",
+            (replicate,)))
 
     def config_data(self) -> dict:
         """The run's config as stored (a plain table)."""

@@ -19,12 +19,14 @@ from pathlib import Path
 import numpy as np
 
 from embevo.monitor.store import (
+    SEASON_MEASURES,
     STEP_COLUMNS,
     Records,
     StoreError,
     check_measure,
     create_whole,
     measure_table,
+    season_series,
     write_meta,
 )
 
@@ -40,11 +42,12 @@ CREATE TABLE robots (
     point INTEGER, replicate INTEGER, generation INTEGER, robot INTEGER,
     fitness INTEGER, score REAL, role TEXT, partner INTEGER,
     chromosome BLOB, mask BLOB, collisions INTEGER, distance REAL, {STEP_COLUMNS},
+    coverage REAL, loop_share REAL,
     PRIMARY KEY (point, replicate, generation, robot));
 CREATE TABLE seasons (
     point INTEGER, replicate INTEGER, generation INTEGER, mating_seconds REAL,
     frames_sent INTEGER, frames_collided INTEGER, frames_lost INTEGER,
-    frames_damaged INTEGER, PRIMARY KEY (point, replicate, generation));
+    frames_damaged INTEGER, joint_coverage REAL, PRIMARY KEY (point, replicate, generation));
 CREATE TABLE frames (
     point INTEGER, replicate INTEGER, generation INTEGER, idx INTEGER, time REAL,
     source INTEGER, kind TEXT, damaged INTEGER, data BLOB,
@@ -95,6 +98,7 @@ class SweepStore(Records):
                 store._db.close()
                 raise StoreError(f"{path}: damaged records ({' '.join(verdict.split())})")
             store._db.execute("PRAGMA journal_mode=WAL")
+        store.add_missing_columns()
         return store
 
     @classmethod
@@ -180,10 +184,18 @@ class PointView:
             (self.point,))]
 
     def per_robot(self, replicate: int, column: str) -> np.ndarray:
+        value = check_measure(column) if self.store.has_measure("robots", column) else "NULL"
         return measure_table(self.store.query(
-            f"SELECT generation, robot, role, {check_measure(column)} FROM robots "
+            f"SELECT generation, robot, role, {value} FROM robots "
             "WHERE point = ? AND replicate = ? ORDER BY generation, robot",
             (self.point, replicate)))
+
+    def per_season(self, replicate: int, column: str) -> np.ndarray:
+        value = (check_measure(column, SEASON_MEASURES)
+                 if self.store.has_measure("seasons", column) else "NULL")
+        return season_series(self.store.query(
+            f"SELECT generation, {value} FROM seasons WHERE point = ? AND replicate = ? "
+            "ORDER BY generation", (self.point, replicate)))
 
     def fitness(self, replicate: int) -> np.ndarray:
         return self.per_robot(replicate, "fitness")

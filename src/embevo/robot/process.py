@@ -27,7 +27,8 @@ import numpy as np
 import paho.mqtt.client as mqtt
 
 from embevo.commands import TRAVEL_COMMANDS
-from embevo.fitness import FitnessRules
+from embevo.fitness import COMMAND_SET_FIELDS, FitnessRules
+from embevo.genome import PER_FULL_SPEED
 from embevo.radio.frames import Channel
 from embevo.radio.mqtt import (
     Broker,
@@ -141,6 +142,11 @@ def moving(robot: Robot, executed: int) -> bool:
     return executed in TRAVEL_COMMANDS and robot.motor_drive.levels[0] > 0
 
 
+def fast_share(robot: Robot) -> float:
+    """The robot's Fast level as a share of full speed (the cruise fitness reads it)."""
+    return robot.motor_drive.velocities[0] * PER_FULL_SPEED
+
+
 def working_season(robot: Robot, body: BodyLink, supervisor: Supervisor, idle: float,
                    hello: Callable[[], None]) -> Senses | None:
     """One working season: read the sensors, command the motors, score each period.
@@ -151,7 +157,7 @@ def working_season(robot: Robot, body: BodyLink, supervisor: Supervisor, idle: f
     hello()
     silent_since = time.monotonic()
     started = False
-    last_step, last_command = -1, 0
+    last_step, last_command, last_lines = -1, 0, 0
     while True:
         try:
             data = body.inbox.get(timeout=HELLO_EVERY)
@@ -174,9 +180,11 @@ def working_season(robot: Robot, body: BodyLink, supervisor: Supervisor, idle: f
             continue
         last_step = senses.step
         if senses.executed != NONE:
-            supervisor.step(senses.executed, moving(robot, senses.executed), senses.collided)
+            supervisor.step(senses.executed, moving(robot, senses.executed), senses.collided,
+                            last_lines, fast_share(robot))
         if senses.last:
             return senses
+        last_lines = robot.sensor_module.lines(senses.code)
         last_command = robot.command(senses.code)
         body.command(senses.step, last_command)
 
@@ -200,7 +208,7 @@ def robot_from_birth(birth: dict, transport: Transport) -> Robot:
 
 def fitness_rules_of(birth: dict) -> FitnessRules:
     data = dict(birth["fitness"])
-    for name in ("punished_commands", "streak_commands"):
+    for name in COMMAND_SET_FIELDS:
         data[name] = frozenset(data[name])
     return FitnessRules(**data)
 

@@ -19,8 +19,13 @@ class Supervisor:
     def new_season(self) -> None:
         self._state = new_state(1, self._params)
 
-    def step(self, command: int, moving: bool, collided: bool) -> None:
-        account_step(self._params, self._state[0], command, moving, collided)
+    def step(self, command: int, moving: bool, collided: bool, code: int = 0,
+             fast_share: float = 1.0) -> None:
+        """Score one control period: the command the motors executed, whether the centre
+        moved, whether the bumper hit something, the sensor lines the robot read for it
+        and its Fast level as a share of full speed."""
+        account_step(self._params, self._state[0], command, moving, collided, code,
+                     fast_share)
 
     @property
     def fitness(self) -> int:

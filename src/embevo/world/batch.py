@@ -21,6 +21,13 @@ from embevo.seeding import child, generator, seed_sequence
 from embevo.world.arena import Arena
 from embevo.world.body import Body, SensorModel
 from embevo.world.clearance import clearance_field
+from embevo.world.exploration import (
+    begin_watching,
+    coverage,
+    loop_share,
+    new_observer,
+    reachable_cells,
+)
 from embevo.world.grid import build_grid
 from embevo.world.kernel_data import Drive, Geometry, Population, Recorder, Senses, new_scratch
 from embevo.world.placement import start_poses
@@ -39,14 +46,27 @@ Seed = int | np.random.SeedSequence
 
 
 @dataclass(frozen=True)
+class Exploration:
+    """The observer's measures of a season, per arena and robot (`world.exploration`):
+    coverage, loop share (NaN for a season shorter than a loop window), and the coverage
+    cells each robot's centre entered, (arena, robot, nx, ny)."""
+
+    coverage: np.ndarray
+    loop_share: np.ndarray
+    visited: np.ndarray
+
+
+@dataclass(frozen=True)
 class SeasonResult:
-    """Per arena and robot: fitness, collision count, distance travelled (m), and the
-    steps spent under each command (FF .. TLL, RESCUE) as (arena, robot, 8)."""
+    """Per arena and robot: fitness, collision count, distance travelled (m), the steps
+    spent under each command (FF .. TLL, RESCUE) as (arena, robot, 8), and what the
+    observer saw of each robot's exploration."""
 
     fitness: np.ndarray
     collisions: np.ndarray
     distance: np.ndarray
     command_steps: np.ndarray
+    exploration: Exploration
     trajectory: Trajectory | None = None
 
 
@@ -110,6 +130,8 @@ class BatchWorld:
                             int(round(BACK_OFF_SECONDS / step_seconds)))
         self._geometry = arena_geometry(arena, self._senses.reach, body.radius)
         self._scratch = new_scratch(arenas, robots, self._geometry, self._senses)
+        self.reachable = reachable_cells(arena, body.radius)
+        self._observer = new_observer(arenas, robots, self.reachable, step_seconds)
         self._params = rules.params(step_seconds)
         noise_seeds, self._placement = [], []
         for ss in arena_seeds(seed, arenas):
@@ -126,6 +148,7 @@ class BatchWorld:
         self._groups = COMMAND_COUNT
         self.code_mask = np.full((arenas, robots), CODE_COUNT - 1, dtype=np.int64)
         self.levels = np.full((arenas, robots, 3), 10, dtype=np.int64)
+        self.walkers = np.zeros((arenas, robots), dtype=np.bool_)
 
     def configure(
         self,
@@ -133,11 +156,14 @@ class BatchWorld:
         enabled: np.ndarray | None = None,
         levels: np.ndarray | None = None,
         networks: Networks | None = None,
+        walkers: np.ndarray | None = None,
     ) -> None:
         """Set what each robot is: its command table (B, R, 65536) or its RAM network
         (`networks`, asked for a code the first time the code arrives, as the robot's
         hardware would be), its enabled sensors (B, R, 8) and its speed levels (B, R, 3)
-        as Fast, Medium, Slow. Arrays broadcast over arenas; what is not given stays."""
+        as Fast, Medium, Slow; `walkers` (B, R) marks the robots that the sensor-blind
+        random walk drives instead (`world.walk`, a reference controller). Arrays
+        broadcast over arenas; what is not given stays."""
         shape = (self.arenas, self.robots)
         if tables is not None and networks is not None:
             raise ValueError("give a robot its command table or its network, not both")
@@ -156,6 +182,8 @@ class BatchWorld:
             self.code_mask = (pair_bits.astype(bool) << np.arange(16)).sum(axis=-1)
         if levels is not None:
             self.levels = np.array(np.broadcast_to(levels, (*shape, 3)), dtype=np.int64)
+        if walkers is not None:
+            self.walkers = np.array(np.broadcast_to(walkers, shape), dtype=np.bool_)
 
     def _set_networks(self, networks: Networks) -> None:
         spec, shape = networks.spec, (self.arenas, self.robots)
@@ -185,11 +213,20 @@ class BatchWorld:
         score, distance = self.begin_season()
         rec = buffers(record, self.arenas, self.robots, steps)
         self.step(steps, score, distance, rec)
+        exploration = self.exploration()
         trajectory = None
         if record is not None:
-            trajectory = Trajectory(record.arenas, record.every, *rec[2:])
+            trajectory = Trajectory(record.arenas, record.every, *rec[2:],
+                                    exploration.visited[list(record.arenas)])
         return SeasonResult(score[..., FITNESS].copy(), self.status[..., COLLISIONS].copy(),
-                            distance, score[..., COMMAND_STEPS:].copy(), trajectory)
+                            distance, score[..., COMMAND_STEPS:].copy(), exploration,
+                            trajectory)
+
+    def exploration(self) -> Exploration:
+        """What the observer saw of the season so far (since `begin_season`)."""
+        o = self._observer
+        return Exploration(coverage(o, self.reachable), loop_share(o),
+                           o.visited.reshape(self.arenas, self.robots, o.nx, o.ny).astype(bool))
 
     def begin_season(self) -> tuple[np.ndarray, np.ndarray]:
         """Clear what the last season left (held commands, rescues, the collision count:
@@ -197,6 +234,7 @@ class BatchWorld:
         for `step` to add to."""
         self.status[..., HELD_AND_RESCUE] = 0
         self.status[..., COLLISIONS] = 0
+        begin_watching(self._observer, self.pose)
         score = new_state(self.arenas * self.robots, self._params).reshape(
             self.arenas, self.robots, -1)
         return score, np.zeros((self.arenas, self.robots))
@@ -221,9 +259,9 @@ class BatchWorld:
         rec = rec if rec is not None else buffers(None, self.arenas, self.robots, 0)
         population = Population(self.pose, self.status, score, distance, self.clock,
                                 self.tables, self.code_mask, self.speeds(), self.seeds,
-                                self._words, self._connectivity, self._groups)
+                                self._words, self._connectivity, self._groups, self.walkers)
         return (population, self._geometry, self._senses, self._drive, self._params,
-                Recorder(*rec), self._scratch)
+                Recorder(*rec), self._scratch, self._observer)
 
     def read_sensors(self) -> np.ndarray:
         """The 16-line code each robot's sensor module reads now, (B, R)."""

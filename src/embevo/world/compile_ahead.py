@@ -81,7 +81,7 @@ def main() -> None:
     from embevo.world.batch import BatchWorld
 
     world = BatchWorld(load_arena("simple"), rules_named("chapter-exp1"), arenas=1, robots=1)
-    population, geometry, _, drive, _, _, scratch = world.kernel_arguments(
+    population, geometry, _, drive, _, _, scratch, _ = world.kernel_arguments(
         *world.begin_season())
     for piece, signature in late_pieces(population, geometry, drive, scratch):
         piece.compile(signature)

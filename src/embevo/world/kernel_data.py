@@ -65,7 +65,9 @@ class Population(NamedTuple):
     """Every arena's robots, shaped (arena, robot, ...): bodies, the supervisor's status
     and score, and each robot's configuration. `tables[b, r, code]` is the command for a
     code, or UNSEEN until the robot's network (`words`, read through the arena's
-    `connectivity`, winner among `groups`) has been asked."""
+    `connectivity`, winner among `groups`) has been asked. A robot marked in `walkers`
+    is driven instead by the sensor-blind random walk (`world.walk`), a reference
+    controller."""
 
     pose: np.ndarray
     status: np.ndarray
@@ -79,6 +81,7 @@ class Population(NamedTuple):
     words: np.ndarray
     connectivity: np.ndarray
     groups: int
+    walkers: np.ndarray
 
 
 class Recorder(NamedTuple):
@@ -91,6 +94,29 @@ class Recorder(NamedTuple):
     command: np.ndarray
     code: np.ndarray
     touching: np.ndarray
+
+
+class Observer(NamedTuple):
+    """The observer's exploration measures of the season under way (`world.exploration`):
+    coverage cells of side `cell` (nx x ny, numbered ix * ny + iy); per arena and robot
+    the cells its centre entered (`visited`), the distance it travelled in the current
+    loop window and the window's positions (`ring`, start included), and the loops
+    counted; per arena the steps into the current window (`at`) and the whole windows
+    so far; the order in which the enclosing circle takes a window's points; a loop's
+    least travel and largest radius (m)."""
+
+    cell: float
+    nx: int
+    ny: int
+    visited: np.ndarray
+    ring: np.ndarray
+    travel: np.ndarray
+    loops: np.ndarray
+    at: np.ndarray
+    windows: np.ndarray
+    order: np.ndarray
+    loop_travel: float
+    loop_radius: float
 
 
 class Scratch(NamedTuple):

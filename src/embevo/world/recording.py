@@ -21,7 +21,8 @@ class Recording:
 
 @dataclass(frozen=True)
 class Trajectory:
-    """What was recorded: per arena, sample, robot; pose as x, y, heading (m, rad)."""
+    """What was recorded: per arena, sample, robot; pose as x, y, heading (m, rad); and
+    per arena and robot the coverage cells its centre entered, (arena, robot, nx, ny)."""
 
     arenas: tuple[int, ...]
     every: int
@@ -29,6 +30,7 @@ class Trajectory:
     command: np.ndarray
     code: np.ndarray
     touching: np.ndarray
+    visited: np.ndarray
 
 
 def buffers(recording: Recording | None, arenas: int, robots: int, steps: int):

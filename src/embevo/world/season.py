@@ -13,12 +13,15 @@ import numpy as np
 
 from embevo.commands import HELD_STEPS, Command
 from embevo.fitness import RESCUE, account_step
+from embevo.genome import PER_FULL_SPEED
 from embevo.ramnet import UNSEEN, network_command
 from embevo.world.compile_ahead import start_compiling_ahead
 from embevo.world.contacts import resolve_contacts, sector_of
+from embevo.world.exploration import end_of_step, watch_robot
 from embevo.world.kernel_data import (
     Drive,
     Geometry,
+    Observer,
     Population,
     Recorder,
     Scratch,
@@ -31,6 +34,7 @@ from embevo.world.neighbours import clear_robots, file_robots
 from embevo.world.noise import step_key
 from embevo.world.rescue import rescue_plan
 from embevo.world.sensors import sensor_code
+from embevo.world.walk import next_leg
 
 STATUS_FIELDS = ("hold_command", "hold_left", "drive_dir", "drive_left", "turn_dir",
                  "turn_left", "touching", "sector", "collisions", "code")
@@ -48,11 +52,12 @@ FF, TRL, TLL = int(Command.FF), int(Command.TRL), int(Command.TLL)
 @kernel()
 def _arena_season(b: int, steps: int, population: Population, geometry: Geometry,
                   senses: Senses, drive: Drive, params: np.ndarray, recorder: Recorder,
-                  scratch: Scratch) -> None:
+                  scratch: Scratch, observer: Observer) -> None:
     pose, status, speeds, score = population.pose, population.status, population.speeds, \
         population.score
     tables, words, connectivity = population.tables, population.words, population.connectivity
     code_mask, distance, groups = population.code_mask, population.distance, population.groups
+    walkers = population.walkers
     robots = pose.shape[1]
     arena_pose = pose[b]
     radius, wheel_base, dt, back_steps = drive.radius, drive.wheel_base, drive.dt, \
@@ -62,6 +67,8 @@ def _arena_season(b: int, steps: int, population: Population, geometry: Geometry
     driving, touching, contact_angle, before = work.driving, work.touching, \
         work.contact_angle, work.before
     cos_h, sin_h, facing = work.cos_h, work.sin_h, work.facing
+    visited, ring, travel = observer.visited[b], observer.ring[b], observer.travel[b]
+    per_cell, cells_x, cells_y = 1.0 / observer.cell, observer.nx, observer.ny
     slot, every = recorder.slot[b], recorder.every
     rec_pose, rec_command, rec_code, rec_touching = recorder.pose, recorder.command, \
         recorder.code, recorder.touching
@@ -88,6 +95,10 @@ def _arena_season(b: int, steps: int, population: Population, geometry: Geometry
             if st[HOLD_LEFT] > 0:
                 command[r] = st[HOLD_COMMAND]
                 st[HOLD_LEFT] -= 1
+            elif walkers[b, r]:
+                c, held = next_leg(key, r, st[HOLD_COMMAND], dt)
+                command[r] = st[HOLD_COMMAND] = c
+                st[HOLD_LEFT] = held - 1
             else:
                 code = sensor_code(arena_pose, r, radius, geometry, senses, work, key,
                                    cos_h[r], sin_h[r]) & code_mask[b, r]
@@ -102,6 +113,7 @@ def _arena_season(b: int, steps: int, population: Population, geometry: Geometry
                     st[HOLD_LEFT] = HOLD - 1
             left[r], right[r] = wheel_speeds(command[r], speeds[b, r, FAST], speeds[b, r, MEDIUM])
         clear_robots(robots, work)
+        window_step = observer.at[b] + 1
         for r in range(robots):
             before[r, 0], before[r, 1] = arena_pose[r, 0], arena_pose[r, 1]
             (arena_pose[r, 0], arena_pose[r, 1], arena_pose[r, 2], facing[r], cos_h[r],
@@ -111,8 +123,10 @@ def _arena_season(b: int, steps: int, population: Population, geometry: Geometry
         resolve_contacts(arena_pose, radius, geometry, work)
         for r in range(robots):
             st = status[b, r]
-            distance[b, r] += math.hypot(arena_pose[r, 0] - before[r, 0],
-                                         arena_pose[r, 1] - before[r, 1])
+            moved = math.hypot(arena_pose[r, 0] - before[r, 0], arena_pose[r, 1] - before[r, 1])
+            distance[b, r] += moved
+            watch_robot(visited, ring, travel, r, window_step, arena_pose[r, 0],
+                        arena_pose[r, 1], moved, per_cell, cells_x, cells_y)
             collided = touching[r] and (st[TOUCHING] == 0 or not rescuing[r])
             st[TOUCHING] = 1 if touching[r] else 0
             if collided:
@@ -126,7 +140,9 @@ def _arena_season(b: int, steps: int, population: Population, geometry: Geometry
                     driving[r])
             c = command[r]
             moving = (c == FF or c == TRL or c == TLL) and speeds[b, r, FAST] > 0.0
-            account_step(params, score[b, r], c, moving, collided)
+            account_step(params, score[b, r], c, moving, collided, st[CODE],
+                         speeds[b, r, FAST] * PER_FULL_SPEED)
+        end_of_step(observer, b, robots)
         if slot >= 0 and t % every == 0:
             k = t // every
             for r in range(robots):
@@ -140,7 +156,8 @@ def _arena_season(b: int, steps: int, population: Population, geometry: Geometry
 
 
 def run_season(steps: int, population: Population, geometry: Geometry, senses: Senses,
-               drive: Drive, params: np.ndarray, recorder: Recorder, scratch: Scratch) -> None:
+               drive: Drive, params: np.ndarray, recorder: Recorder, scratch: Scratch,
+               observer: Observer) -> None:
     """Step every arena `steps` control periods, arenas in parallel; state in place.
 
     Each arena is one call of the compiled arena season, which releases the GIL; the
@@ -158,7 +175,7 @@ def run_season(steps: int, population: Population, geometry: Geometry, senses: S
     def seasons_of(run: range) -> None:
         for b in run:
             _arena_season(b, steps, population, geometry, senses, drive, params, recorder,
-                          scratch)
+                          scratch, observer)
 
     threads = min(arenas, numba.get_num_threads())
     if threads <= 1:

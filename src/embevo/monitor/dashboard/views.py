@@ -19,6 +19,7 @@ from embevo.experiment.config import parse_config
 from embevo.experiment.runner import network_spec, replicate_connectivity
 from embevo.fitness import COMMAND_NAMES
 from embevo.genome import ChromosomeLayout, decode, network_genes
+from embevo.monitor.navigation import replicate_navigation, thresholds_of
 from embevo.monitor.plots import caption, stored_arena
 from embevo.monitor.stats import rules_maximum
 from embevo.monitor.store import COMMAND_COLUMNS, Store
@@ -27,6 +28,7 @@ from embevo.radio.frames import Channel
 from embevo.ramnet import compile_tables
 from embevo.world.arena import box_corners
 from embevo.world.body import Body, SensorModel
+from embevo.world.exploration import COVER_CELL
 
 PAGE = 500
 """Most generations one answer holds; the page asks for the next page while it has more."""
@@ -76,7 +78,8 @@ def run_summary(store: Store) -> dict:
             "body": {"radius": Body().radius},
             "sensors": {"angles": [float(a) for a in sensors.angles],
                         "range": sensors.range},
-            "commands": list(COMMAND_NAMES)}
+            "commands": list(COMMAND_NAMES),
+            "navigation": thresholds_of(config)}
 
 
 def _page(start: int, stop: int | None, total: int) -> tuple[int, int]:
@@ -93,8 +96,10 @@ def generations_done(store: Store, replicate: int) -> int:
 
 def generations(store: Store, replicate: int, start: int = 0, stop: int | None = None) -> dict:
     """Generations [start, stop) of one replicate (at most PAGE): each robot's fitness,
-    the population's average and best, what the robots did (metres and collisions a
-    minute, population means) and the mating season's roles and partners."""
+    coverage and loop share, the population's average and best, what the robots did
+    (metres and collisions a minute, population means), what an observer saw (the median
+    robot's coverage and loop share, the joint coverage, whether the population
+    navigates) and the mating season's roles and partners."""
     total = generations_done(store, replicate)
     if total == 0:
         raise NotFound(f"no replicate {replicate}; recorded: {store.replicates()}")
@@ -102,19 +107,26 @@ def generations(store: Store, replicate: int, start: int = 0, stop: int | None =
     robots = config["population"]["robots"]
     minutes = float(config["season"]["seconds"]) / 60.0
     start, stop = _page(start, stop, total)
+    seen = [name if store.has_measure("robots", name) else "NULL"
+            for name in ("coverage", "loop_share")]
     rows = store.query(
-        "SELECT generation, robot, role, partner, fitness, collisions, distance FROM robots "
-        "WHERE replicate = ? AND generation >= ? AND generation < ? ORDER BY generation, robot",
-        (replicate, start, stop))
+        f"SELECT generation, robot, role, partner, fitness, collisions, distance, {seen[0]}, "
+        f"{seen[1]} FROM robots WHERE replicate = ? AND generation >= ? AND generation < ? "
+        "ORDER BY generation, robot", (replicate, start, stop))
     n = stop - start
-    fitness, distance, collisions = (np.full((n, robots), np.nan) for _ in range(3))
+    fitness, distance, collisions, coverage, loops = (np.full((n, robots), np.nan)
+                                                      for _ in range(5))
     roles = [["dead"] * robots for _ in range(n)]
     partners: list[list[int | None]] = [[None] * robots for _ in range(n)]
-    for g, robot, role, partner, fit, coll, dist in rows:
+    for g, robot, role, partner, fit, coll, dist, cover, loop in rows:
         i, r = g - start, robot - 1
         roles[i][r], partners[i][r] = role, partner
         if role != "dead":
             fitness[i, r], distance[i, r], collisions[i, r] = fit, dist, coll
+            coverage[i, r] = np.nan if cover is None else cover
+            loops[i, r] = np.nan if loop is None else loop
+    verdict = replicate_navigation(store, replicate)
+    window = slice(start, stop)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         average, best = np.nanmean(fitness, axis=1), np.nanmax(fitness, axis=1)
@@ -125,6 +137,12 @@ def generations(store: Store, replicate: int, start: int = 0, stop: int | None =
             "fitness": [column(fitness[:, r], 1) for r in range(robots)],
             "average": column(average, 2), "best": column(best, 1),
             "distance_per_minute": column(moved), "collisions_per_minute": column(hit),
+            "robot_coverage": [column(coverage[:, r], 4) for r in range(robots)],
+            "robot_loop_share": [column(loops[:, r], 4) for r in range(robots)],
+            "coverage": column(verdict.coverage[window], 4),
+            "loop_share": column(verdict.loop_share[window], 4),
+            "joint_coverage": column(verdict.joint_coverage[window], 4),
+            "navigates": [bool(v) for v in verdict.navigates[window]],
             "roles": roles, "partners": partners}
 
 
@@ -132,7 +150,9 @@ def season(store: Store, replicate: int, generation: int) -> dict:
     """One recorded working season, down-sampled to at most MAX_SAMPLES: per sample and
     robot the pose (x, y, heading), the command (RESCUE last), the 16-bit sensor code
     (two lines per sensor; null for records made before it was kept) and whether the
-    bumper touches something."""
+    bumper touches something; and the coverage cells each robot's centre entered in the
+    season (`visited`: cell side, grid size and each robot's cell indices ix * ny + iy;
+    null for records made before they were kept)."""
     recorded = store.trajectory(replicate, generation)
     if recorded is None:
         raise NotFound(f"no working season recorded for replicate {replicate}, generation "
@@ -140,13 +160,18 @@ def season(store: Store, replicate: int, generation: int) -> dict:
     every, arrays = recorded
     stride = max(1, math.ceil(len(arrays["pose"]) / MAX_SAMPLES))
     pose = np.round(arrays["pose"][::stride].astype(np.float64), 4)
-    code = arrays.get("code")
+    code, visited = arrays.get("code"), arrays.get("visited")
     step = float(store.config_data()["season"]["step"])
+    cells = None
+    if visited is not None and visited.ndim == 3:
+        cells = {"cell": COVER_CELL, "nx": int(visited.shape[1]), "ny": int(visited.shape[2]),
+                 "robots": [np.flatnonzero(v).tolist() for v in visited]}
     return {"replicate": replicate, "generation": generation,
             "interval": every * stride * step, "samples": len(pose),
             "pose": pose.tolist(), "command": arrays["command"][::stride].tolist(),
             "touching": arrays["touching"][::stride].astype(int).tolist(),
-            "code": None if code is None else code[::stride].tolist()}
+            "code": None if code is None else code[::stride].tolist(),
+            "visited": cells}
 
 
 def mating(store: Store, replicate: int, generation: int) -> dict:
@@ -181,13 +206,16 @@ def robot(store: Store, replicate: int, generation: int, number: int) -> dict:
     """One robot's chromosome in one generation (the one its working season ran), what it
     configures (enabled sensors, speed levels) and its command table in brief: the share
     of the 2^16 sensor codes for which the network picks each command."""
+    seen = [name if store.has_measure("robots", name) else "NULL"
+            for name in ("coverage", "loop_share")]
     rows = store.query("SELECT chromosome, role, partner, fitness, distance, collisions, "
-                       f"{', '.join(COMMAND_COLUMNS)} FROM robots WHERE replicate = ? "
-                       "AND generation = ? AND robot = ?", (replicate, generation, number))
+                       f"{seen[0]}, {seen[1]}, {', '.join(COMMAND_COLUMNS)} FROM robots "
+                       "WHERE replicate = ? AND generation = ? AND robot = ?",
+                       (replicate, generation, number))
     if not rows:
         raise NotFound(f"no robot {number} in replicate {replicate}, generation "
                        f"{generation + 1}")
-    chromosome, role, partner, fitness, distance, collisions, *steps = rows[0]
+    chromosome, role, partner, fitness, distance, collisions, coverage, loops, *steps = rows[0]
     config = parse_config(store.config_data(), f"{store.path} (the stored config)")
     spec = network_spec(config)
     layout = ChromosomeLayout(spec.total_bits)
@@ -202,7 +230,7 @@ def robot(store: Store, replicate: int, generation: int, number: int) -> dict:
     periods = max(1, sum(steps))
     return {"replicate": replicate, "generation": generation, "robot": number,
             "role": role, "partner": partner, "fitness": fitness, "distance": distance,
-            "collisions": collisions,
+            "collisions": collisions, "coverage": coverage, "loop_share": loops,
             "chromosome": "".join(map(str, bits.tolist())),
             "regions": {name: [layout.region(name).start, layout.region(name).stop]
                         for name in ("sensors", "speeds", "network")},

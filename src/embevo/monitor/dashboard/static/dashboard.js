@@ -55,10 +55,13 @@ async function loadGenerations() {
 function merge(into, page) {
   if (into === null) return structuredClone(page);
   for (const key of ["generations", "average", "best", "distance_per_minute",
-                     "collisions_per_minute", "roles", "partners"]) {
+                     "collisions_per_minute", "coverage", "loop_share", "joint_coverage",
+                     "navigates", "roles", "partners"]) {
     into[key] = into[key].concat(page[key]);
   }
-  into.fitness = into.fitness.map((series, r) => series.concat(page.fitness[r]));
+  for (const key of ["fitness", "robot_coverage", "robot_loop_share"]) {
+    into[key] = into[key].map((series, r) => series.concat(page[key][r]));
+  }
   into.stop = page.stop;
   into.total = Math.max(into.total, page.total);
   return into;
@@ -99,6 +102,14 @@ function behaviourData() {
   return [d.generations.map((g) => g + 1), d.distance_per_minute, d.collisions_per_minute];
 }
 
+const percent = (values) => values.map((v) => (v === null ? null : 100 * v));
+
+function observerData() {
+  const d = state.data;
+  return [d.generations.map((g) => g + 1), percent(d.coverage), percent(d.joint_coverage),
+          percent(d.loop_share), d.navigates.map((v) => (v ? 100 : 0))];
+}
+
 function drawCharts() {
   const robots = state.summary.robots;
   const common = { width: chartWidth("fitness-chart"), height: 260,
@@ -122,11 +133,26 @@ function drawCharts() {
     axes: [{ label: "generation" }, { scale: "m", label: "m / min" },
            { scale: "c", side: 1, label: "collisions / min", grid: { show: false } }],
     scales: { x: { time: false } } }, behaviourData(), $("behaviour-chart"));
+  $("observer-chart").textContent = "";
+  state.charts.observer = new uPlot({ ...common, height: 200,
+    series: [{ label: "generation" },
+             { label: "coverage, median robot (%)", stroke: "#9467bd", width: 1.5 },
+             { label: "joint coverage (%)", stroke: "#17becf", width: 1.5 },
+             { label: "loop share, median robot (%)", stroke: "#ff7f0e", width: 1.5 },
+             { label: "navigates", stroke: "#000", width: 1, fill: "#0001",
+               paths: uPlot.paths.stepped({ align: 1 }) }],
+    axes: [{ label: "generation" }, { label: "%" }],
+    scales: { x: { time: false }, y: { range: [0, 100] } } }, observerData(), $("observer-chart"));
+  const t = state.summary.navigation;
+  $("verdict-rule").textContent = `navigates: joint coverage ≥ ${100 * t.joint_coverage} %, ` +
+    `median coverage ≥ ${100 * t.coverage} %, median loop share ≤ ${100 * t.loop_share} %, ` +
+    `median collisions ≤ ${t.collisions_per_minute} and metres ≥ ${t.metres_per_minute} a minute`;
 }
 
 function refreshCharts() {
   state.charts.fitness.setData(fitnessData());
   state.charts.behaviour.setData(behaviourData());
+  state.charts.observer.setData(observerData());
 }
 
 // ---------------------------------------------------------------- run: the arena
@@ -149,6 +175,7 @@ function drawArena() {
   for (const [cx, cy, r] of arena.cylinders) {
     element("circle", { class: "obstacle cylinder", cx, cy, r }, world);
   }
+  state.cells = element("g", { class: "visited" }, world);
   state.trails = [];
   state.bodies = [];
   const radius = state.summary.body.radius;
@@ -163,6 +190,25 @@ function drawArena() {
     g.addEventListener("click", () => { $("robot").value = r + 1; showRobot(); });
     state.bodies.push({ g, body, heading, beams });
   }
+}
+
+function drawVisited() {
+  // the coverage cells each robot's centre entered in the season, in the robot's colour
+  const layer = state.cells;
+  layer.textContent = "";
+  const visited = state.season && state.season.visited;
+  const shown = visited && $("show-visited").checked;
+  $("arena").dataset.visited = shown ? visited.robots.reduce((n, c) => n + c.length, 0) : 0;
+  if (!shown) return;
+  const side = visited.cell;
+  visited.robots.forEach((cells, r) => {
+    for (const c of cells) {
+      const ix = Math.floor(c / visited.ny);
+      const iy = c % visited.ny;
+      element("rect", { class: "cell", x: ix * side, y: iy * side, width: side, height: side,
+                        fill: colour(r), "data-robot": r + 1 }, layer);
+    }
+  });
 }
 
 function drawSample() {
@@ -244,6 +290,7 @@ async function showGeneration(g) {
   $("arena").dataset.generation = g;
   state.charts.fitness.redraw(false, false);
   state.charts.behaviour.redraw(false, false);
+  state.charts.observer.redraw(false, false);
   const asked = g;
   const replicate = state.replicate;
   const [season, mating] = await Promise.all([
@@ -260,6 +307,7 @@ async function showGeneration(g) {
   $("season-note").textContent = season ? "" :
     "This replicate's working seasons were not recorded (record.trajectory_replicates).";
   $("arena").dataset.shown = season ? `${replicate}:${g}` : "";
+  drawVisited();
   drawSample();
   showMating(mating);
   await showRobot();
@@ -347,8 +395,10 @@ async function showRobot() {
   }
   if (g !== state.generation) return;
   const level = info.levels.map((l, i) => `${["Fast", "Medium", "Slow"][i]} ${l} (${info.velocities[i].toFixed(2)} m/s)`);
+  const share = (v) => (v === null || v === undefined ? "–" : `${(100 * v).toFixed(1)} %`);
   $("robot-facts").textContent = `fitness ${info.fitness ?? "–"}, ${info.distance === null ? "–" : info.distance.toFixed(2)} m, ` +
-    `${info.collisions ?? "–"} collisions; mating season: ${info.role}` +
+    `${info.collisions ?? "–"} collisions, coverage ${share(info.coverage)}, ` +
+    `loop share ${share(info.loop_share)}; mating season: ${info.role}` +
     `${info.partner ? ` with robot ${info.partner}` : ""}; speed levels ${level.join(", ")}`;
   const sensors = $("sensors");
   sensors.textContent = "sensors: ";
@@ -477,13 +527,16 @@ async function showRun(summary) {
   $("time").addEventListener("input", (e) => { state.sample = Number(e.target.value); drawSample(); });
   $("play").addEventListener("click", () => setPlaying(!state.playing));
   $("robot").addEventListener("change", showRobot);
+  $("show-visited").addEventListener("change", drawVisited);
 }
 
 async function openReplicate() {
   document.body.dataset.ready = "loading";
   setPlaying(false);
   await loadGenerations();
-  if (state.charts.fitness) { state.charts.fitness.destroy(); state.charts.behaviour.destroy(); }
+  if (state.charts.fitness) {
+    for (const name of ["fitness", "behaviour", "observer"]) state.charts[name].destroy();
+  }
   drawCharts();
   liveState();
   await showGeneration(state.data.generations.length - 1);

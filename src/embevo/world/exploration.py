@@ -1,0 +1,354 @@
+"""The observer's exploration measures of a working season: how much of the arena each
+robot's centre visited (coverage) and how often it went round in a small circle (loops).
+
+These are what the chapter's human judges saw ("human judgement was the best way to
+evaluate the abilities of the robots", section 4.1), measured by the world. They are
+never an input to selection: a robot knows only its sensors, motors, bumper and clock.
+Metres and collisions a minute cannot tell a robot circling in open space from one
+exploring the arena; coverage and loops can.
+
+- **Coverage**: the share of the arena's reachable cells (squares of `COVER_CELL`, each
+  holding a point where a robot's centre fits clear of every wall and obstacle) that the
+  robot's centre entered in the season, its start cell included.
+- **Loop share**: the season is cut into whole windows of `LOOP_SECONDS` from its start
+  (a last partial window does not count). A window is a loop when the robot travelled at
+  least `LOOP_TRAVEL` in it while every position of its centre in it (the window's start
+  and the end of each of its steps) lay within `LOOP_RADIUS` of one point: the smallest
+  circle around them has a radius of at most `LOOP_RADIUS`. A robot circling on TRL or
+  dithering in place loops; one driving through the arena, or standing still, does not.
+- **Joint coverage**: the share of reachable cells entered by any live robot of the
+  population.
+
+The compiled season keeps, per robot, a map of the cells entered, the distance travelled
+in the current window and a ring of the window's positions (`Observer`); the enclosing
+circle is worked out only at a window's end, and only when the window's bounding box
+leaves the verdict open. `trajectory_exploration` computes the same measures from a
+trajectory recorded every step, with a method of its own, for checking.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from embevo.world.arena import Arena
+from embevo.world.geometry import axis_cell, distances_to_segments
+from embevo.world.kernel_data import Observer, kernel_part
+
+COVER_CELL = 0.10
+"""Side of a coverage cell (m)."""
+FIT_SAMPLE = 0.01
+"""Spacing (m) of the points at which a cell is tried for room for a robot's centre."""
+LOOP_SECONDS = 5.0
+"""Length of a loop window (s)."""
+LOOP_TRAVEL = 0.3
+"""Distance (m) a robot must travel in a window for the window to be a loop."""
+LOOP_RADIUS = 0.2
+"""Radius (m) of the circle a loop window's positions must fit in."""
+ORDER_SEED = 20080401
+"""Seed of the fixed order in which the enclosing circle takes a window's points (an
+order with no pattern keeps the incremental algorithm's expected time linear)."""
+
+
+def reachable_cells(arena: Arena, radius: float, cell: float = COVER_CELL,
+                    sample: float = FIT_SAMPLE) -> np.ndarray:
+    """(nx, ny) booleans: whether the cell holds a point, on a `sample` grid, at which a
+    robot's centre fits (at least `radius` from every wall and obstacle edge, and not
+    inside a box or cylinder). Each obstacle updates only the points near its bounding
+    box, so building costs the obstacles' area, not the arena's."""
+    nx, ny = math.ceil(arena.width / cell - 1e-9), math.ceil(arena.height / cell - 1e-9)
+    px = (np.arange(math.ceil(arena.width / sample - 1e-9)) + 0.5) * sample
+    py = (np.arange(math.ceil(arena.height / sample - 1e-9)) + 0.5) * sample
+    fits = np.ones((len(px), len(py)), dtype=bool)
+
+    def window(x0: float, y0: float, x1: float, y1: float) -> tuple[slice, slice]:
+        return (slice(max(0, math.floor((x0 - radius) / sample)),
+                      min(len(px), math.ceil((x1 + radius) / sample) + 1)),
+                slice(max(0, math.floor((y0 - radius) / sample)),
+                      min(len(py), math.ceil((y1 + radius) / sample) + 1)))
+
+    for s in arena.segments:
+        ix, iy = window(min(s[0], s[2]), min(s[1], s[3]), max(s[0], s[2]), max(s[1], s[3]))
+        gx, gy = np.meshgrid(px[ix], py[iy], indexing="ij")
+        near = distances_to_segments(gx.ravel(), gy.ravel(), s[None, :])[:, 0] < radius
+        fits[ix, iy] &= ~near.reshape(gx.shape)
+    for x, y, r in arena.discs:
+        ix, iy = window(x - r, y - r, x + r, y + r)
+        gx, gy = np.meshgrid(px[ix], py[iy], indexing="ij")
+        fits[ix, iy] &= np.hypot(gx - x, gy - y) - r >= radius
+    for box in arena.layout.boxes:
+        c, s = math.cos(math.radians(box.angle)), math.sin(math.radians(box.angle))
+        half = math.hypot(*box.size) / 2
+        ix, iy = window(box.centre[0] - half, box.centre[1] - half, box.centre[0] + half,
+                        box.centre[1] + half)
+        dx = px[ix][:, None] - box.centre[0]
+        dy = py[iy][None, :] - box.centre[1]
+        inside = (np.abs(c * dx + s * dy) < box.size[0] / 2) & (
+            np.abs(-s * dx + c * dy) < box.size[1] / 2)
+        fits[ix, iy] &= ~inside
+    cx = np.minimum((px / cell).astype(np.int64), nx - 1)
+    cy = np.minimum((py / cell).astype(np.int64), ny - 1)
+    out = np.zeros((nx, ny), dtype=bool)
+    gx, gy = np.nonzero(fits)
+    out[cx[gx], cy[gy]] = True
+    return out
+
+
+def window_steps(step_seconds: float) -> int:
+    """Control periods in a loop window."""
+    return int(round(LOOP_SECONDS / step_seconds))
+
+
+def new_observer(arenas: int, robots: int, reachable: np.ndarray,
+                 step_seconds: float) -> Observer:
+    """The observer's working arrays for `arenas` x `robots` robots, made once with the
+    world (the kernels allocate nothing)."""
+    nx, ny = reachable.shape
+    steps = window_steps(step_seconds)
+    order = np.random.default_rng(ORDER_SEED).permutation(steps + 1).astype(np.int64)
+    return Observer(float(COVER_CELL), int(nx), int(ny),
+                    np.zeros((arenas, robots, nx * ny), dtype=np.uint8),
+                    np.zeros((arenas, robots, steps + 1, 2)), np.zeros((arenas, robots)),
+                    np.zeros((arenas, robots), dtype=np.int64),
+                    np.zeros(arenas, dtype=np.int64), np.zeros(arenas, dtype=np.int64),
+                    order, float(LOOP_TRAVEL), float(LOOP_RADIUS))
+
+
+def cells_of(x: np.ndarray, y: np.ndarray, observer: Observer) -> np.ndarray:
+    """The coverage cell index of each point, as the kernels find it (`axis_cell`)."""
+    per_metre = 1.0 / observer.cell
+    ix = np.clip(np.asarray(x * per_metre).astype(np.int64), 0, observer.nx - 1)
+    iy = np.clip(np.asarray(y * per_metre).astype(np.int64), 0, observer.ny - 1)
+    return ix * observer.ny + iy
+
+
+def begin_watching(observer: Observer, pose: np.ndarray) -> None:
+    """A new season for the observer: nothing entered but each robot's start cell, the
+    first window starting at each robot's pose (B, R, 3), no loops counted."""
+    observer.visited[...] = 0
+    cells = cells_of(pose[..., 0], pose[..., 1], observer)
+    arenas, robots = np.indices(cells.shape)
+    observer.visited[arenas, robots, cells] = 1
+    observer.ring[:, :, 0, :] = pose[..., :2]
+    observer.travel[...] = 0.0
+    observer.loops[...] = 0
+    observer.at[...] = 0
+    observer.windows[...] = 0
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def watch_robot(visited: np.ndarray, ring: np.ndarray, travel: np.ndarray, r: int, k: int,
+                x: float, y: float, moved: float, per_metre: float, nx: int,
+                ny: int) -> None:
+    """The observer's part of one control period of robot r of one arena (its rows of
+    the observer's `visited`, `ring` and `travel`): its centre is at (x, y) after moving
+    `moved` metres, the k-th step of the loop window; cells are 1 / `per_metre` wide."""
+    visited[r, axis_cell(x, per_metre, nx) * ny + axis_cell(y, per_metre, ny)] = 1
+    ring[r, k, 0] = x
+    ring[r, k, 1] = y
+    travel[r] += moved
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def end_of_step(observer: Observer, b: int, robots: int) -> None:
+    """After every robot of arena b was watched for a control period: count the step into
+    the window, and at the window's end judge each robot's loop and start the next window
+    where the last one ended."""
+    k = observer.at[b] + 1
+    last = observer.ring.shape[2] - 1
+    if k < last:
+        observer.at[b] = k
+        return
+    for r in range(robots):
+        ring = observer.ring[b, r]
+        if observer.travel[b, r] >= observer.loop_travel and fits_in_circle(
+                ring, observer.order, observer.loop_radius):
+            observer.loops[b, r] += 1
+        ring[0, 0], ring[0, 1] = ring[last, 0], ring[last, 1]
+        observer.travel[b, r] = 0.0
+    observer.windows[b] += 1
+    observer.at[b] = 0
+
+
+@kernel_part()
+def fits_in_circle(points: np.ndarray, order: np.ndarray, radius: float) -> bool:
+    """Whether every point (N, 2) lies within `radius` of one point: the bounding box
+    decides most windows; otherwise the smallest enclosing circle does."""
+    x0 = x1 = points[0, 0]
+    y0 = y1 = points[0, 1]
+    for i in range(1, points.shape[0]):
+        x, y = points[i, 0], points[i, 1]
+        x0 = x if x < x0 else x0
+        x1 = x if x > x1 else x1
+        y0 = y if y < y0 else y0
+        y1 = y if y > y1 else y1
+    width, height = x1 - x0, y1 - y0
+    if width > 2.0 * radius or height > 2.0 * radius:
+        return False
+    if width * width + height * height <= 4.0 * radius * radius:
+        return True
+    return enclosing_radius(points, order) <= radius
+
+
+@kernel_part()
+def enclosing_radius(points: np.ndarray, order: np.ndarray) -> float:
+    """The radius of the smallest circle around the points (N, 2), taken in `order`: the
+    incremental algorithm (Welzl's, unrolled), expected linear time for an order with no
+    pattern."""
+    first = order[0]
+    cx, cy, r2 = points[first, 0], points[first, 1], 0.0
+    for a in range(1, order.shape[0]):
+        i = order[a]
+        if _outside(points, i, cx, cy, r2):
+            cx, cy, r2 = points[i, 0], points[i, 1], 0.0
+            for bb in range(a):
+                j = order[bb]
+                if _outside(points, j, cx, cy, r2):
+                    cx = 0.5 * (points[i, 0] + points[j, 0])
+                    cy = 0.5 * (points[i, 1] + points[j, 1])
+                    r2 = _distance2(points, i, cx, cy)
+                    for cc in range(bb):
+                        k = order[cc]
+                        if _outside(points, k, cx, cy, r2):
+                            cx, cy, r2 = _circle_through(points, i, j, k)
+    return math.sqrt(r2)
+
+
+ENCLOSING_SLACK = 1e-12
+"""Relative slack of the enclosing circle's inside test (m^2 of rounding)."""
+
+
+@kernel_part()
+def _distance2(points: np.ndarray, i: int, cx: float, cy: float) -> float:
+    dx, dy = points[i, 0] - cx, points[i, 1] - cy
+    return dx * dx + dy * dy
+
+
+@kernel_part()
+def _outside(points: np.ndarray, i: int, cx: float, cy: float, r2: float) -> bool:
+    return _distance2(points, i, cx, cy) > r2 * (1.0 + ENCLOSING_SLACK) + 1e-18
+
+
+@kernel_part()
+def _circle_through(points: np.ndarray, i: int, j: int, k: int):
+    """The circle through three points (centre x, y, squared radius); for three points on
+    a line, the circle on the farthest two as diameter."""
+    ax, ay = points[i, 0], points[i, 1]
+    bx, by = points[j, 0] - ax, points[j, 1] - ay
+    cx, cy = points[k, 0] - ax, points[k, 1] - ay
+    d = 2.0 * (bx * cy - by * cx)
+    b2, c2 = bx * bx + by * by, cx * cx + cy * cy
+    if abs(d) > 1e-15:
+        ux = (cy * b2 - by * c2) / d
+        uy = (bx * c2 - cx * b2) / d
+        return ax + ux, ay + uy, ux * ux + uy * uy
+    ex, ey = cx - bx, cy - by
+    e2 = ex * ex + ey * ey
+    if b2 >= c2 and b2 >= e2:
+        return ax + 0.5 * bx, ay + 0.5 * by, 0.25 * b2
+    if c2 >= e2:
+        return ax + 0.5 * cx, ay + 0.5 * cy, 0.25 * c2
+    return ax + 0.5 * (bx + cx), ay + 0.5 * (by + cy), 0.25 * e2
+
+
+def coverage(observer: Observer, reachable: np.ndarray) -> np.ndarray:
+    """(B, R): the share of reachable cells each robot's centre entered this season."""
+    mask = reachable.ravel().astype(bool)
+    return observer.visited[..., mask].sum(axis=-1) / max(1, int(mask.sum()))
+
+
+def loop_share(observer: Observer) -> np.ndarray:
+    """(B, R): the share of this season's whole windows that were loops; NaN for a season
+    shorter than one window."""
+    windows = observer.windows[:, None].astype(float)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(windows > 0, observer.loops / windows, np.nan)
+
+
+def joint_coverage(visited: np.ndarray, reachable: np.ndarray,
+                   live: np.ndarray | None = None) -> float:
+    """The share of reachable cells that any robot entered, from one arena's visited
+    maps (R, cells); only the robots marked in `live` count, when it is given."""
+    rows = visited if live is None else visited[np.asarray(live, dtype=bool)]
+    mask = reachable.ravel().astype(bool)
+    if not len(rows):
+        return 0.0
+    return float(np.any(rows[:, mask], axis=0).sum()) / max(1, int(mask.sum()))
+
+
+def trajectory_exploration(positions: np.ndarray, reachable: np.ndarray, step_seconds: float,
+                           cell: float = COVER_CELL) -> tuple[float, float]:
+    """(coverage, loop share) of one robot from its centre's positions (N + 1, 2): at the
+    season's start and after each of its N control periods. Written apart from the
+    kernels (plain numpy; the enclosing circle by checking every circle through two or
+    three points of the window's convex hull), to check them."""
+    positions = np.asarray(positions, dtype=np.float64)
+    nx, ny = reachable.shape
+    per_metre = 1.0 / cell
+    ix = np.clip((positions[:, 0] * per_metre).astype(np.int64), 0, nx - 1)
+    iy = np.clip((positions[:, 1] * per_metre).astype(np.int64), 0, ny - 1)
+    entered = np.zeros((nx, ny), dtype=bool)
+    entered[ix, iy] = True
+    share = float((entered & reachable).sum()) / max(1, int(reachable.sum()))
+    length = window_steps(step_seconds)
+    windows = (len(positions) - 1) // length
+    if windows == 0:
+        return share, float("nan")
+    loops = 0
+    for w in range(windows):
+        points = positions[w * length: (w + 1) * length + 1]
+        travelled = 0.0
+        for d in np.hypot(*np.diff(points, axis=0).T):
+            travelled += d
+        if travelled >= LOOP_TRAVEL and _hull_radius(points) <= LOOP_RADIUS:
+            loops += 1
+    return share, loops / windows
+
+
+def _hull_radius(points: np.ndarray) -> float:
+    """The smallest enclosing circle's radius: the convex hull's vertices (scipy), taken
+    in a shuffled order by the incremental algorithm, in plain Python."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    unique = np.unique(points, axis=0)
+    try:
+        hull = [tuple(p) for p in unique[ConvexHull(unique).vertices]]
+    except (QhullError, ValueError):  # a point, or every point on one line
+        d = np.hypot(*(unique[:, None, :] - unique[None, :, :]).transpose(2, 0, 1))
+        return float(d.max()) / 2
+    np.random.default_rng(len(hull)).shuffle(hull)
+
+    def inside(p: tuple, circle: tuple) -> bool:
+        return (p[0] - circle[0]) ** 2 + (p[1] - circle[1]) ** 2 <= circle[2] * (1 + 1e-12)
+
+    circle = _circle_on([hull[0]])
+    for i, p in enumerate(hull):
+        if inside(p, circle):
+            continue
+        circle = _circle_on([p])
+        for j, q in enumerate(hull[:i]):
+            if inside(q, circle):
+                continue
+            circle = _circle_on([p, q])
+            for s in hull[:j]:
+                if not inside(s, circle):
+                    circle = _circle_on([p, q, s])
+    return math.sqrt(circle[2])
+
+
+def _circle_on(boundary: list) -> tuple[float, float, float]:
+    """The circle (centre x, y, squared radius) with every point of `boundary` on it: one
+    point, two as diameter, or the circumcircle of three (hull vertices: never on a line)."""
+    if len(boundary) == 1:
+        return boundary[0][0], boundary[0][1], 0.0
+    (ax, ay), (bx, by) = boundary[0], boundary[1]
+    if len(boundary) == 2:
+        return (ax + bx) / 2, (ay + by) / 2, ((ax - bx) ** 2 + (ay - by) ** 2) / 4
+    cx, cy = boundary[2]
+    d = 2 * (ax * (by - cy) + bx * (cy - ay) + cx * (ay - by))
+    a2, b2, c2 = ax * ax + ay * ay, bx * bx + by * by, cx * cx + cy * cy
+    ux = (a2 * (by - cy) + b2 * (cy - ay) + c2 * (ay - by)) / d
+    uy = (a2 * (cx - bx) + b2 * (ax - cx) + c2 * (bx - ax)) / d
+    return ux, uy, (ax - ux) ** 2 + (ay - uy) ** 2
