@@ -1,9 +1,12 @@
 """The numbers and figures of docs/reproduction.md, from the reproduction study's sweep.
 
 Run:
-    .venv/bin/embevo sweep studies/reproduction.toml --out results/reproduction
-    .venv/bin/python studies/analyse_reproduction.py results/reproduction --figures docs/figures
-Prints the document's tables as Markdown; writes its figures (small PNGs).
+    .venv/bin/embevo sweep studies/reproduction.toml --out results/sweep-reproduction
+    .venv/bin/python studies/analyse_reproduction.py results/sweep-reproduction
+Prints the document's tables as Markdown (fitness next to what the robots did and the
+navigation verdict). With --figures DIR and --figure LABEL (repeatable), writes the
+fitness and behaviour figures of those grid points (small PNGs), from this sweep or any
+other.
 """
 
 from __future__ import annotations
@@ -15,11 +18,17 @@ from pathlib import Path
 import numpy as np
 
 from embevo.monitor.compare import compare
+from embevo.monitor.navigation import navigation, thresholds_of
 from embevo.monitor.plots import average_best_plot, behaviour_plot
-from embevo.monitor.stats import behaviour, best_drops, curves, first_reaching, median_iqr
+from embevo.monitor.stats import (
+    behaviour,
+    best_drops,
+    curves,
+    first_reaching,
+    goal_of,
+    median_iqr,
+)
 from embevo.monitor.sweep_store import SWEEP_STORE_NAME, SweepStore
-
-THRESHOLD = 4500.0
 
 
 def fmt(stat: tuple[float, float, float], digits: int = 0) -> str:
@@ -29,16 +38,26 @@ def fmt(stat: tuple[float, float, float], digits: int = 0) -> str:
     return f"{median:.{digits}f} [{q1:.{digits}f}, {q3:.{digits}f}]"
 
 
+def percent(values: list[float]) -> tuple[float, float, float]:
+    return median_iqr([100 * v for v in values])
+
+
 def point_measures(view) -> dict:
     """Per replicate of one grid point, every measure the document uses."""
-    reps, acts = curves(view), behaviour(view)
+    reps, acts, seen = curves(view), behaviour(view), navigation(view)
     length = min(len(r.average) for r in reps)
+    goal = goal_of(view.config_data())
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         return {
             "avg@120": [r.average[length - 1] for r in reps],
             "best@120": [r.best[length - 1] for r in reps],
-            "first": [first_reaching(r.average[:length], THRESHOLD) for r in reps],
+            "first": [first_reaching(r.average[:length], goal) for r in reps],
+            "nav@35": [bool(n.navigates[34]) for n in seen],
+            "nav@120": [bool(n.navigates[length - 1]) for n in seen],
+            "cover@120": [n.coverage[length - 1] for n in seen],
+            "joint@120": [n.joint_coverage[length - 1] for n in seen],
+            "loops@120": [n.loop_share[length - 1] for n in seen],
             "dist@1": [a.distance_per_minute[0] for a in acts],
             "dist@120": [a.distance_per_minute[length - 1] for a in acts],
             "coll@1": [a.collisions_per_minute[0] for a in acts],
@@ -54,34 +73,66 @@ def point_measures(view) -> dict:
         }
 
 
+def verdict_breakdown(view) -> list[int]:
+    """At the last generation: how many replicates meet each of the verdict's five
+    criteria, all of them, and in how many the population navigates in some generation."""
+    seen, limits = navigation(view), thresholds_of(view.config_data())
+    g = min(len(n.navigates) for n in seen) - 1
+    with np.errstate(invalid="ignore"):
+        return [sum(n.joint_coverage[g] >= limits["joint_coverage"] for n in seen),
+                sum(n.coverage[g] >= limits["coverage"] for n in seen),
+                sum(n.loop_share[g] <= limits["loop_share"] for n in seen),
+                sum(n.collisions_per_minute[g] <= limits["collisions_per_minute"] for n in seen),
+                sum(n.metres_per_minute[g] >= limits["metres_per_minute"] for n in seen),
+                sum(bool(n.navigates[g]) for n in seen),
+                sum(bool(n.navigates.any()) for n in seen)]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("sweep", type=Path)
     parser.add_argument("--figures", type=Path, default=None)
+    parser.add_argument("--figure", action="append", default=[], metavar="LABEL",
+                        help="a grid point whose figures to write (repeatable)")
     args = parser.parse_args()
     store = SweepStore.open_readonly(args.sweep / SWEEP_STORE_NAME)
     points = store.points()
     measures = {p.label: point_measures(store.view(p.point)) for p in points}
 
     print("### Every reading at a glance (median [IQR] over 30 replicates)\n")
-    print("| experiment [reading] | avg@120 | reached 4500 (first gen) | m/min@1 | m/min@120 "
+    print("| experiment [reading] | avg@120 | reached 4500 (first gen) | navigating@120 "
+          "| joint %@120 | coverage %@120 | loops %@120 | m/min@1 | m/min@120 "
           "| coll/min@1 | coll/min@120 | FF share@120 |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for label, m in measures.items():
         hits = [f for f in m["first"] if f is not None]
         n = len(m["first"])
         reach = f"{len(hits)}/{n} ({np.median(hits):.0f})" if hits else f"0/{n}"
         print(f"| {label} | {fmt(median_iqr(m['avg@120']))} | {reach} | "
+              f"{sum(m['nav@120'])}/{n} | {fmt(percent(m['joint@120']))} | "
+              f"{fmt(percent(m['cover@120']), 1)} | {fmt(percent(m['loops@120']))} | "
               f"{fmt(median_iqr(m['dist@1']), 1)} | {fmt(median_iqr(m['dist@120']), 1)} | "
               f"{fmt(median_iqr(m['coll@1']), 1)} | {fmt(median_iqr(m['coll@120']), 1)} | "
               f"{fmt(median_iqr([100 * x for x in m['ff@120']]))} % |")
 
+    print("\n### The verdict, criterion by criterion (replicates meeting each at 120)\n")
+    print("| experiment [reading] | joint coverage | coverage | loop share | collisions | "
+          "speed | all: navigating@120 | navigating in some generation |")
+    print("|---|---|---|---|---|---|---|---|")
+    for p in points:
+        view = store.view(p.point)
+        n = len(view.replicates())
+        print(f"| {p.label} | " + " | ".join(f"{int(k)}/{n}" for k in verdict_breakdown(view))
+              + " |")
+
     print("\n### Experiment 1: collisions a minute at generation 35; instability\n")
-    print("| reading | coll/min@35 | best drops > 100 in 120 gen | average drops > 100 |")
-    print("|---|---|---|---|")
+    print("| reading | coll/min@35 | navigating@35 | best drops > 100 in 120 gen | "
+          "average drops > 100 |")
+    print("|---|---|---|---|---|")
     for label, m in measures.items():
         if label.startswith("exp1 "):
             print(f"| {label} | {fmt(median_iqr(m['coll@35']), 2)} | "
+                  f"{sum(m['nav@35'])}/{len(m['nav@35'])} | "
                   f"{fmt(median_iqr(m['best drops']))} | {fmt(median_iqr(m['average drops']))} |")
 
     print("\n### Experiment 1, hand-designed init: lost, then recovered?\n")
@@ -112,12 +163,12 @@ def main() -> None:
     if args.figures:
         args.figures.mkdir(parents=True, exist_ok=True)
         for p in points:
-            if p.label in ("exp3 [literal]", "exp3 [moving+held-ff]"):
+            if p.label in args.figure:
                 stem = p.label.replace(" [", "-").rstrip("]")
                 view = store.view(p.point)
                 for kind, draw in (("fitness", average_best_plot), ("behaviour", behaviour_plot)):
                     figure = draw(view, p.label)
-                    figure.savefig(args.figures / f"{stem}-{kind}.png", dpi=60,
+                    figure.savefig(args.figures / f"{stem}-{kind}.png", dpi=55,
                                    bbox_inches="tight")
     store.close()
 

@@ -66,6 +66,12 @@ BAD_VALUES = [
     ("radio", "duplication", "1.5"), ("record", "trajectory_every", "0"),
     ("record", "trajectory_replicates", "[1]"), ("record", "trajectory_replicates", "[-1]"),
     ("record", "trajectory_replicates", '"all"'),
+    ("population", "controller", '"joystick"'), ("population", "init", '"always-TLS9"'),
+    ("fitness", "turn_commands", '["SPIN"]'), ("fitness", "turn_seconds", "-1.0"),
+    ("fitness", "turn_penalty", "1.5"), ("fitness", "cruise_reward", "true"),
+    ("navigation", "coverage", "1.5"), ("navigation", "loop_share", "-0.1"),
+    ("navigation", "joint_coverage", "nan"), ("navigation", "collisions_per_minute", "-2.0"),
+    ("navigation", "metres_per_minute", '"fast"'), ("navigation", "speed", "3.0"),
 ]
 
 CONFIGS: dict[str, str | bytes] = {
@@ -82,6 +88,9 @@ CONFIGS.update({
     "network-cannot-read-every-sensor": "[network]\nneurons = 1\ninputs = 1\n",
     "hand-designed-with-3-groups": "[population]\ninit = 'hand-designed'\n"
                                    "[network]\ngroups = 3\n",
+    "observer-windows-too-large": "[experiment]\nreplicates = 1024\n[season]\n"
+                                  "seconds = 1.0\nstep = 0.0001\n",
+    "always-trl-with-5-groups": "[population]\ninit = 'always-TRL'\n[network]\ngroups = 5\n",
     "season-too-long-for-memory": "[season]\nseconds = 3600.0\nstep = 1e-7\n",
     "seconds-not-whole-steps": "[season]\nseconds = 60.005\nstep = 0.01\n",
     "trajectories-too-large": "[experiment]\nreplicates = 64\n[season]\nseconds = 10000.0\n"
@@ -113,6 +122,16 @@ def test_a_bad_config_is_refused_and_an_existing_run_is_untouched(
     assert_refused(embevo("run", tmp_path / "bad.toml", "--out", existing, "--force"))
     assert_refused(embevo("run", tmp_path / "bad.toml", "--out", tmp_path / "new"))
     assert snapshot(tmp_path) == before
+
+
+def test_an_arena_too_large_for_the_observers_cell_maps_is_refused(tmp_path):
+    (tmp_path / "big.toml").write_text('name = "big"\nwidth = 100.0\nheight = 100.0\n')
+    (tmp_path / "many.toml").write_text('[experiment]\nreplicates = 200\n'
+                                        '[world]\narena = "big.toml"\n')
+    outcome = embevo("run", tmp_path / "many.toml", "--out", tmp_path / "out")
+    assert_refused(outcome)
+    assert "observer's 10 cm cell maps of 1200 robots" in outcome.err
+    assert not (tmp_path / "out").exists()
 
 
 def test_the_corpus_of_configs_is_large():

@@ -4,7 +4,7 @@ from typer.testing import CliRunner
 
 from embevo.cli import app
 from embevo.experiment.config import preset_files
-from tests.clikit import markdown_tables
+from tests.clikit import embevo, markdown_tables
 
 COMMANDS = ["run", "resume", "sweep", "plot", "animate", "report", "export", "experiments",
             "arenas", "version", "dashboard", "robot", "world", "monitor"]
@@ -74,3 +74,18 @@ def test_commands_on_a_folder_without_a_run_exit_2(tmp_path):
                  ["resume", str(tmp_path)], ["animate", str(tmp_path), "--generation", "1"]):
         result = CliRunner().invoke(app, args)
         assert result.exit_code == 2 and "holds no run" in result.output
+
+
+def test_a_run_says_what_its_robots_did_and_warns_of_circling(tmp_path):
+    """The chapter's rules as the previous default read them pay a robot circling on TRL
+    4576: the run ends with the warning, and its behaviour line says it does not navigate."""
+    config = tmp_path / "circling.toml"
+    config.write_text('extends = "reference-trl"\n[experiment]\nname = "circling"\n'
+                      'replicates = 2\ngenerations = 2\n[fitness]\n'
+                      'rules = "chapter-exp1-moving"\nstreak_break_seconds = 1.0\n')
+    outcome = embevo("run", config, "--out", tmp_path / "out")
+    assert outcome.code == 0, outcome.err
+    assert "warning: high fitness while circling (loop share 100 %)" in outcome.err
+    (line,) = [line for line in outcome.out.splitlines() if line.startswith("behaviour:")]
+    assert line.startswith("behaviour: generation 2: the population navigates in 0 of 2 "
+                           "replicate(s)") and "loops 100 % of the time" in line

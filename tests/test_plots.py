@@ -119,19 +119,23 @@ def test_the_robots_figure_shows_the_maximum_and_a_caption(finished):
 def test_the_behaviour_figure_has_what_the_robots_did_and_what_an_observer_saw(finished):
     figure = behaviour_plot(finished, "exp1")
     assert [a.get_ylabel() for a in figure.axes] == [
-        "distance (m / min)", "collisions / min", "share of time under FF",
-        "coverage of the arena", "loop share", "replicates navigating (%)"]
+        "distance (m / min)", "collisions / min", "FF share", "coverage", "loop share",
+        "navigating (% of reps)"]
     acts, seen = behaviour(finished), navigation(finished)
     panels = [("distance_per_minute",), ("collisions_per_minute",), ("ff_share",),
               ("coverage", "joint_coverage"), ("loop_share",)]
     for axes, keys in zip(figure.axes, panels, strict=False):
-        lines = axes.get_lines()
+        lines = [line for line in axes.get_lines() if line.get_linestyle() != "--"]
         assert len(lines) == len(keys)
         for line, key in zip(lines, keys, strict=True):
             source = acts if hasattr(acts[0], key) else seen
             median = np.nanmedian(np.stack([getattr(a, key) for a in source]), axis=0)
             np.testing.assert_allclose(line.get_ydata(), median, equal_nan=True)
         assert len(axes.collections) == len(keys)  # an interquartile band each
+    dashed = {a.get_ylabel(): sorted(line.get_ydata()[0] for line in a.get_lines()
+                                     if line.get_linestyle() == "--") for a in figure.axes}
+    assert dashed["coverage"] == [0.03, 0.2] and dashed["loop share"] == [0.5]
+    assert dashed["distance (m / min)"] == []
     (navigating,) = figure.axes[-1].get_lines()
     share = np.mean([n.navigates for n in seen], axis=0)
     np.testing.assert_allclose(navigating.get_ydata(), 100 * share)

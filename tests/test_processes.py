@@ -26,7 +26,7 @@ from tests.clikit import embevo, generations_done
 
 SCALE = 0.25
 COLUMNS = ("generation, robot, fitness, role, partner, chromosome, collisions, "
-           "round(distance, 9), steps_FF, steps_TRL, steps_RESCUE")
+           "round(distance, 9), steps_FF, steps_TRL, steps_RESCUE, coverage, loop_share")
 
 
 def short(generations: int):

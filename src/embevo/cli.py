@@ -154,12 +154,13 @@ def carry_out(run: Run) -> None:
         run.close("finished")
         fail(f"the run is recorded but its figures could not be written ({error}); "
              f"`embevo plot {out} --figures DIR` draws them elsewhere")
-    from embevo.monitor.stats import movement_warning
+    from embevo.monitor.stats import behaviour_summary, movement_warning
 
-    warning = movement_warning(run.store)
+    warning, behaviour = movement_warning(run.store), behaviour_summary(run.store)
     run.close("finished")
     if warning:
         log(f"warning: {warning}")
+    typer.echo(f"behaviour: {behaviour}")
     typer.echo(f"records: {run.store.path}")
     typer.echo(f"figures: {', '.join(str(p) for p in figures if p.suffix == '.png')}")
 
@@ -765,13 +766,14 @@ def experiments(
             fail(f"unknown preset {show!r}; presets: {', '.join(presets)}")
         typer.echo(presets[show].read_text(encoding="utf-8"), nl=False)
         return
+    width = max(map(len, presets), default=0)
     for name in presets:
         try:
             config = load_config(name)
         except ConfigError as error:
-            typer.echo(f"{name:12s} (broken: {error})")
+            typer.echo(f"{name:{width}s} (broken: {error})")
             continue
-        typer.echo(f"{name:12s} {config.experiment.description}")
+        typer.echo(f"{name:{width}s} {config.experiment.description}")
 
 
 @app.command()

@@ -34,6 +34,7 @@ from embevo.ramnet import CODE_COUNT, NetworkSpec
 from embevo.selection import STRATEGIES
 from embevo.tomlfiles import read_named_toml, shipped_files
 from embevo.world.body import RANGE_SETTINGS
+from embevo.world.exploration import observer_bytes
 
 MAX_SEASON_STEPS = 1_000_000
 """Most control periods in one working season (10,000 s at the chapter's 10 ms)."""
@@ -41,6 +42,8 @@ MAX_TRAJECTORY_BYTES = 1 << 30
 """Most memory the recorded trajectories of one working season may take."""
 MAX_COMMAND_TABLES = 16_384
 """Most robots in one batch (replicates x robots): each has a 64 kB command table."""
+MAX_OBSERVER_BYTES = 1 << 30
+"""Most memory the observer's cell maps and loop windows may take in one batch."""
 TRAJECTORY_SAMPLE_BYTES = 3 * 4 + 1 + 4 + 1
 """Bytes per recorded robot and sample: pose (3 float32), command, code, touching."""
 
@@ -258,6 +261,12 @@ def runnable_problems(config: Config) -> list[str]:
         problems.append(f"experiment.replicates x population.robots = {replicates * robots}; "
                         f"at most {MAX_COMMAND_TABLES} robots in one run "
                         f"({CODE_COUNT // 1024} kB of command table each)")
+    ring = observer_bytes(replicates * robots, 0, config.season.step)
+    if ring > MAX_OBSERVER_BYTES:
+        problems.append(f"season.step: a {config.season.step} s step makes the observer's "
+                        f"5 s loop windows of {replicates * robots} robots {ring >> 20} MB; "
+                        f"at most {MAX_OBSERVER_BYTES >> 20} MB (a longer step or fewer "
+                        "replicates)")
     recorded = len(set(config.record.trajectory_replicates))
     samples = math.ceil(config.season_steps / config.record.trajectory_every)
     size = recorded * samples * robots * TRAJECTORY_SAMPLE_BYTES

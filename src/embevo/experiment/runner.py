@@ -10,6 +10,7 @@ sensor noise), 3 the radio, (4, i) robot i, 5 the population's shared selection 
 
 from __future__ import annotations
 
+import math
 import time
 import warnings
 from collections.abc import Callable, Sequence
@@ -22,7 +23,7 @@ import numpy as np
 from embevo import __version__
 from embevo.experiment import runfolder
 from embevo.experiment.checkpoint import CheckpointError, pack_checkpoint, unpack_checkpoint
-from embevo.experiment.config import Config, ConfigError, parse_config
+from embevo.experiment.config import MAX_OBSERVER_BYTES, Config, ConfigError, parse_config
 from embevo.experiment.handdesigned import hand_designed_network
 from embevo.experiment.mating import run_mating_season
 from embevo.experiment.references import CONSTANT_INITS, constant_network
@@ -48,7 +49,7 @@ from embevo.selection import make_strategy
 from embevo.world import BatchWorld, SensorModel
 from embevo.world.arena import Arena, ArenaError, build_arena, load_arena
 from embevo.world.batch import SeasonResult
-from embevo.world.exploration import joint_coverage
+from embevo.world.exploration import COVER_CELL, joint_coverage, observer_bytes
 from embevo.world.placement import NoRoomError
 from embevo.world.recording import Recording, Trajectory
 
@@ -176,7 +177,16 @@ def new_robot(config: Config, b: int, robot_id: int, transport: Transport) -> Ro
 
 
 def new_world(config: Config, arena: Arena, ids: Sequence[int]) -> BatchWorld:
-    """The batch world of replicates `ids`: arena k of the batch is replicate ids[k]."""
+    """The batch world of replicates `ids`: arena k of the batch is replicate ids[k]. An
+    arena too large for the observer's cell maps of so many robots is a ConfigError."""
+    robots = len(ids) * config.population.robots
+    cells = math.ceil(arena.width / COVER_CELL) * math.ceil(arena.height / COVER_CELL)
+    need = observer_bytes(robots, cells, config.season.step)
+    if need > MAX_OBSERVER_BYTES:
+        raise ConfigError(f"world.arena: the observer's 10 cm cell maps of {robots} robots "
+                          f"in {arena.source} ({arena.width:g} x {arena.height:g} m) need "
+                          f"{need >> 20} MB; at most {MAX_OBSERVER_BYTES >> 20} MB (fewer "
+                          "replicates or a smaller arena)")
     w = config.world
     sensors = SensorModel(range_setting=w.range, noise_sd=w.noise_sd, false_rate=w.false_rate)
     seeds = [child(child(config.experiment.seed, b), 2) for b in ids]

@@ -19,7 +19,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Polygon
 
-from embevo.monitor.navigation import navigation
+from embevo.monitor.navigation import navigation, thresholds_of
 from embevo.monitor.stats import behaviour, curves, population_curves, rules_maximum
 from embevo.monitor.store import Store
 from embevo.world.arena import Arena, box_corners, build_arena
@@ -100,12 +100,14 @@ def avrn_plot(store: Store, title: str, replicate: int = 0) -> Figure:
 BEHAVIOUR_PANELS = (
     ("distance (m / min)", (("distance_per_minute", "mean robot"),)),
     ("collisions / min", (("collisions_per_minute", "mean robot"),)),
-    ("share of time under FF", (("ff_share", "mean robot"),)),
-    ("coverage of the arena", (("coverage", "median robot"), ("joint_coverage", "joint"))),
+    ("FF share", (("ff_share", "mean robot"),)),
+    ("coverage", (("coverage", "median robot"), ("joint_coverage", "joint"))),
     ("loop share", (("loop_share", "median robot"),)),
 )
 """The behaviour figure's panels: a label, then the series drawn in it (a field of
-`stats.ReplicateBehaviour` or `navigation.Navigation`, and its legend)."""
+`stats.ReplicateBehaviour` or `navigation.Navigation`, and its legend). The series of the
+median robot and the joint coverage get the navigation verdict's threshold as a dashed
+line."""
 SERIES_COLOURS = ("tab:green", "tab:purple")
 
 
@@ -117,6 +119,7 @@ def behaviour_plot(store: Store, title: str) -> Figure:
     replicate: its values; several: the median of the replicates' values with its
     interquartile band."""
     acts, seen = behaviour(store), navigation(store)
+    limits = thresholds_of(store.config_data())
     length = min(len(a.ff_share) for a in acts)
     generations = np.arange(1, length + 1)
     figure = new_figure(9, 11.5)
@@ -133,15 +136,18 @@ def behaviour_plot(store: Store, title: str) -> Figure:
             axes.plot(generations, median, color=colour, lw=1.5, label=name)
             if several:
                 axes.fill_between(generations, q1, q3, color=colour, alpha=0.2)
+            if key in limits and source is seen:
+                axes.axhline(limits[key], color=colour, ls="--", lw=0.8)
         axes.set_ylabel(label)
         axes.grid(alpha=0.3)
         axes.legend(loc="upper right", fontsize=7)
     navigating = np.mean([n.navigates[:length] for n in seen], axis=0)
     axes = panels[-1]
     axes.step(generations, 100 * navigating, where="mid", color="black", lw=1.2)
-    axes.set(ylabel="replicates navigating (%)", ylim=(-5, 105))
+    axes.set(ylabel="navigating (% of reps)", ylim=(-5, 105))
     axes.grid(alpha=0.3)
-    panels[0].set_title(f"{title}: what the robots did")
+    panels[0].set_title(f"{title}: what the robots did (dashed: the navigation verdict's "
+                        "thresholds)")
     panels[-1].set_xlabel("generation")
     figure.text(0.01, -0.02, caption(store.config_data()), fontsize=7, color="dimgray")
     return figure

@@ -211,3 +211,27 @@ def movement_warning(store: Store) -> str | None:
                 f"goes round in small circles and covers {100 * covered:.1f} % of the arena; "
                 "check the fitness rules")
     return None
+
+
+def behaviour_summary(store: Store) -> str:
+    """One line on what the robots of the last generation did, as an observer judges it:
+    in how many replicates the population navigates, and (medians over replicates) the
+    joint coverage and the median robot's coverage, loop share, metres and collisions a
+    minute."""
+    seen = navigation(store)
+    if not seen or not len(seen[0].navigates):
+        return "no finished generation"
+    g = min(len(n.navigates) for n in seen) - 1
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+
+        def median(key: str) -> float:
+            return float(np.nanmedian([getattr(n, key)[g] for n in seen]))
+
+        return (f"generation {g + 1}: the population navigates in "
+                f"{sum(bool(n.navigates[g]) for n in seen)} of {len(seen)} replicate(s); "
+                f"joint coverage {100 * median('joint_coverage'):.0f} %, median robot: "
+                f"coverage {100 * median('coverage'):.1f} %, loops "
+                f"{100 * median('loop_share'):.0f} % of the time, "
+                f"{median('metres_per_minute'):.1f} m and "
+                f"{median('collisions_per_minute'):.1f} collisions a minute")

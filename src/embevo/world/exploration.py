@@ -101,6 +101,12 @@ def window_steps(step_seconds: float) -> int:
     return int(round(LOOP_SECONDS / step_seconds))
 
 
+def observer_bytes(robots: int, cells: int, step_seconds: float) -> int:
+    """Memory of the observer's arrays for `robots` robots in all (over every arena of a
+    batch) in an arena of `cells` coverage cells: a cell map and a window ring each."""
+    return robots * (cells + 16 * (window_steps(step_seconds) + 1) + 24)
+
+
 def new_observer(arenas: int, robots: int, reachable: np.ndarray,
                  step_seconds: float) -> Observer:
     """The observer's working arrays for `arenas` x `robots` robots, made once with the
