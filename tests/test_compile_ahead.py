@@ -10,7 +10,8 @@ import pytest
 from embevo.world import compile_ahead
 from embevo.world.compile_ahead import start_compiling_ahead
 
-LATE = ("resolve_contacts", "wheel_speeds", "integrate_facing", "sector_of", "rescue_plan")
+LATE = ("resolve_contacts", "end_of_step", "fits_in_circle", "enclosing_radius",
+        "_circle_through", "wheel_speeds", "integrate_facing", "sector_of", "rescue_plan")
 
 FIRST_SEASON = """
 from numba.core import event

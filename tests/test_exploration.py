@@ -12,13 +12,8 @@ from embevo.commands import Command
 from embevo.ramnet import CODE_COUNT
 from embevo.world import BatchWorld, SensorModel, load_arena
 from embevo.world.arena import build_arena
-from embevo.world.exploration import (
-    COVER_CELL,
-    enclosing_radius,
-    joint_coverage,
-    reachable_cells,
-    trajectory_exploration,
-)
+from embevo.world.exploration import COVER_CELL, enclosing_radius, joint_coverage, reachable_cells
+from tests.reference_exploration import trajectory_exploration
 from tests.test_world_batch import random_tables
 from tests.worldkit import EXP1
 

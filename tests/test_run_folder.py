@@ -25,6 +25,7 @@ from tests.clikit import (
     assert_stopped,
     embevo,
     generations_done,
+    markdown_tables,
     run_in_background,
     snapshot,
 )
@@ -274,3 +275,35 @@ def test_a_killed_run_without_its_wal_resumes_consistently(tmp_path):
         assert records(out) == records(whole)
     else:
         assert_refused(outcome)
+
+
+def test_a_run_recorded_before_the_exploration_measures_is_read_and_resumed(tmp_path):
+    """A store without the coverage, loop share and joint coverage columns (written by
+    an embevo from before them): readers show them as missing, and a resume adds them,
+    recording them from then on; every other record is that of an uninterrupted run."""
+    path = config_file(tmp_path, 4)
+    whole = tmp_path / "whole"
+    assert embevo("run", path, "--out", whole).code == 0
+    out = tmp_path / "old"
+    run = Run.start(load_config(path), out)
+    run.step()
+    run.step()
+    run.close("interrupted")
+    db = sqlite3.connect(out / STORE_NAME)
+    for table, column in (("robots", "coverage"), ("robots", "loop_share"),
+                          ("seasons", "joint_coverage")):
+        db.execute(f"ALTER TABLE {table} DROP COLUMN {column}")
+    db.commit()
+    db.close()
+    report = embevo("report", out, "--markdown")
+    assert report.code == 0, report.err
+    first = markdown_tables(report.out)[0][0]
+    assert (first["coverage %"], first["loops %"], first["navigating"]) == ("-", "-", "0/1")
+    assert embevo("resume", out).code == 0
+    mine, theirs = records(out), records(whole)
+    assert [r[:-2] for r in mine[0]] == [r[:-2] for r in theirs[0]]
+    assert [r[-2:] for r in mine[0] if r[1] < 2] == [(None, None)] * 12
+    assert [r[-2:] for r in mine[0] if r[1] >= 2] == [r[-2:] for r in theirs[0] if r[1] >= 2]
+    assert [r[-1] for r in mine[2]] == [None, None] + [r[-1] for r in theirs[2][2:]]
+    assert [r[:-1] for r in mine[2]] == [r[:-1] for r in theirs[2]]
+    assert mine[1] == theirs[1] and mine[3] == theirs[3]

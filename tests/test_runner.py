@@ -23,6 +23,7 @@ def small(name="exp3", **experiment):
 def test_every_preset_runs(tmp_path, name):
     data = load_config(name).model_dump(mode="json")
     data["experiment"]["generations"] = 2
+    data["experiment"]["replicates"] = min(3, data["experiment"]["replicates"])
     data["season"]["seconds"] = 5.0
     run = Run.start(parse_config(data), tmp_path)
     run.run()

@@ -1,6 +1,6 @@
 """Compiling ahead: on a cold numba cache, a second process compiles the pieces that the
-arena season calls late in its step (the contacts, the motion, the rescue) into numba's
-cache, while this process compiles the season itself. When the season's typing reaches
+arena season calls late in its step (the contacts, the observer, the motion, the rescue)
+into numba's cache, while this process compiles the season itself. When the season's typing reaches
 a piece, numba finds it in the cache and loads it.
 
 numba compiles one function at a time in a process, and typing the season compiles each
@@ -24,21 +24,24 @@ from numba import typeof, types
 
 from embevo._numba_cache import season_compiled
 from embevo.world.contacts import resolve_contacts, sector_of
-from embevo.world.kernel_data import Drive, Geometry, Population, Scratch
+from embevo.world.exploration import end_of_step
+from embevo.world.kernel_data import Drive, Geometry, Observer, Population, Scratch
 from embevo.world.motion import integrate_facing, wheel_speeds
 from embevo.world.rescue import rescue_plan
 
 
 def late_pieces(population: Population, geometry: Geometry, drive: Drive,
-                scratch: Scratch) -> list[tuple[object, tuple]]:
+                scratch: Scratch, observer: Observer) -> list[tuple[object, tuple]]:
     """The pieces the arena season calls after the robots have sensed, each with the
     argument types it is called with there (read off the season's records), in the
-    order they are compiled: the contacts first, the largest."""
+    order they are compiled: the largest first, the contacts, then the observer's end of
+    a step (with the enclosing circle it calls)."""
     row = Scratch(*(column[0] for column in scratch))
-    f64 = types.float64
+    f64, i64 = types.float64, types.int64
     return [
         (resolve_contacts, (typeof(population.pose[0]), typeof(drive.radius),
                             typeof(geometry), typeof(row))),
+        (end_of_step, (typeof(observer), i64, i64)),
         (wheel_speeds, (typeof(row.command[0]), f64, f64)),
         (integrate_facing, (f64,) * 9),
         (sector_of, (f64,)),
@@ -81,7 +84,7 @@ def main() -> None:
     from embevo.world.batch import BatchWorld
 
     world = BatchWorld(load_arena("simple"), rules_named("chapter-exp1"), arenas=1, robots=1)
-    population, geometry, _, drive, _, _, scratch, _ = world.kernel_arguments(
+    population, geometry, _, drive, _, _, scratch, observer = world.kernel_arguments(
         *world.begin_season())
-    for piece, signature in late_pieces(population, geometry, drive, scratch):
+    for piece, signature in late_pieces(population, geometry, drive, scratch, observer):
         piece.compile(signature)

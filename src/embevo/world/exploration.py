@@ -22,8 +22,8 @@ exploring the arena; coverage and loops can.
 The compiled season keeps, per robot, a map of the cells entered, the distance travelled
 in the current window and a ring of the window's positions (`Observer`); the enclosing
 circle is worked out only at a window's end, and only when the window's bounding box
-leaves the verdict open. `trajectory_exploration` computes the same measures from a
-trajectory recorded every step, with a method of its own, for checking.
+leaves the verdict open. `tests/reference_exploration.py` computes the same measures
+from a trajectory recorded every step, with a method of its own, to check them.
 """
 
 from __future__ import annotations
@@ -157,7 +157,7 @@ def watch_robot(visited: np.ndarray, ring: np.ndarray, travel: np.ndarray, r: in
     travel[r] += moved
 
 
-@numba.njit(cache=True, error_model="numpy", inline="always")
+@kernel_part(_nrt=False)
 def end_of_step(observer: Observer, b: int, robots: int) -> None:
     """After every robot of arena b was watched for a control period: count the step into
     the window, and at the window's end judge each robot's loop and start the next window
@@ -282,79 +282,3 @@ def joint_coverage(visited: np.ndarray, reachable: np.ndarray,
     if not len(rows):
         return 0.0
     return float(np.any(rows[:, mask], axis=0).sum()) / max(1, int(mask.sum()))
-
-
-def trajectory_exploration(positions: np.ndarray, reachable: np.ndarray, step_seconds: float,
-                           cell: float = COVER_CELL) -> tuple[float, float]:
-    """(coverage, loop share) of one robot from its centre's positions (N + 1, 2): at the
-    season's start and after each of its N control periods. Written apart from the
-    kernels (plain numpy; the enclosing circle by checking every circle through two or
-    three points of the window's convex hull), to check them."""
-    positions = np.asarray(positions, dtype=np.float64)
-    nx, ny = reachable.shape
-    per_metre = 1.0 / cell
-    ix = np.clip((positions[:, 0] * per_metre).astype(np.int64), 0, nx - 1)
-    iy = np.clip((positions[:, 1] * per_metre).astype(np.int64), 0, ny - 1)
-    entered = np.zeros((nx, ny), dtype=bool)
-    entered[ix, iy] = True
-    share = float((entered & reachable).sum()) / max(1, int(reachable.sum()))
-    length = window_steps(step_seconds)
-    windows = (len(positions) - 1) // length
-    if windows == 0:
-        return share, float("nan")
-    loops = 0
-    for w in range(windows):
-        points = positions[w * length: (w + 1) * length + 1]
-        travelled = 0.0
-        for d in np.hypot(*np.diff(points, axis=0).T):
-            travelled += d
-        if travelled >= LOOP_TRAVEL and _hull_radius(points) <= LOOP_RADIUS:
-            loops += 1
-    return share, loops / windows
-
-
-def _hull_radius(points: np.ndarray) -> float:
-    """The smallest enclosing circle's radius: the convex hull's vertices (scipy), taken
-    in a shuffled order by the incremental algorithm, in plain Python."""
-    from scipy.spatial import ConvexHull, QhullError
-
-    unique = np.unique(points, axis=0)
-    try:
-        hull = [tuple(p) for p in unique[ConvexHull(unique).vertices]]
-    except (QhullError, ValueError):  # a point, or every point on one line
-        d = np.hypot(*(unique[:, None, :] - unique[None, :, :]).transpose(2, 0, 1))
-        return float(d.max()) / 2
-    np.random.default_rng(len(hull)).shuffle(hull)
-
-    def inside(p: tuple, circle: tuple) -> bool:
-        return (p[0] - circle[0]) ** 2 + (p[1] - circle[1]) ** 2 <= circle[2] * (1 + 1e-12)
-
-    circle = _circle_on([hull[0]])
-    for i, p in enumerate(hull):
-        if inside(p, circle):
-            continue
-        circle = _circle_on([p])
-        for j, q in enumerate(hull[:i]):
-            if inside(q, circle):
-                continue
-            circle = _circle_on([p, q])
-            for s in hull[:j]:
-                if not inside(s, circle):
-                    circle = _circle_on([p, q, s])
-    return math.sqrt(circle[2])
-
-
-def _circle_on(boundary: list) -> tuple[float, float, float]:
-    """The circle (centre x, y, squared radius) with every point of `boundary` on it: one
-    point, two as diameter, or the circumcircle of three (hull vertices: never on a line)."""
-    if len(boundary) == 1:
-        return boundary[0][0], boundary[0][1], 0.0
-    (ax, ay), (bx, by) = boundary[0], boundary[1]
-    if len(boundary) == 2:
-        return (ax + bx) / 2, (ay + by) / 2, ((ax - bx) ** 2 + (ay - by) ** 2) / 4
-    cx, cy = boundary[2]
-    d = 2 * (ax * (by - cy) + bx * (cy - ay) + cx * (ay - by))
-    a2, b2, c2 = ax * ax + ay * ay, bx * bx + by * by, cx * cx + cy * cy
-    ux = (a2 * (by - cy) + b2 * (cy - ay) + c2 * (ay - by)) / d
-    uy = (a2 * (cx - bx) + b2 * (ax - cx) + c2 * (bx - ax)) / d
-    return ux, uy, (ax - ux) ** 2 + (ay - uy) ** 2

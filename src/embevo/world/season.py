@@ -1,7 +1,8 @@
 """The compiled working season: every arena of a batch stepped for a number of control
 periods, arenas in parallel. One step: all robots sense, the network (or the held command,
-or the rescue routine) picks wheel speeds, all move, contacts are resolved, collisions
-start rescues, and the supervisor scores the step."""
+or the rescue routine, or the reference random walk) picks wheel speeds, all move,
+contacts are resolved, collisions start rescues, the supervisor scores the step, and the
+observer notes where each robot went (`world.exploration`)."""
 
 from __future__ import annotations
 
