@@ -85,11 +85,11 @@ def garbage(rng: np.random.Generator, generation: int) -> list[bytes]:
 
 
 @contextlib.contextmanager
-def hostile_publisher(broker: Broker, junk: list[bytes], flood_first: bool = False
-                      ) -> Iterator[None]:
-    """A publisher on the radio channel that, while the block runs, puts `junk` (a
-    `garbage` list) on it every 0.25 s; the 300 STOPs at its end are sent once, first,
-    when `flood_first`, and not at all otherwise."""
+def hostile_publisher(broker: Broker, junk: list[bytes], flood_first: bool = False,
+                      topics: tuple[str, ...] = (TOPIC,)) -> Iterator[None]:
+    """A publisher on the radio channel (or `topics`) that, while the block runs, puts
+    `junk` (a `garbage` list) on it every 0.25 s; the 300 STOPs at its end are sent once,
+    first, when `flood_first`, and not at all otherwise."""
     hostile = mqtt.Client(mqtt.CallbackAPIVersion.VERSION2, protocol=mqtt.MQTTv5)
     hostile.connect(broker.host, broker.port)
     hostile.loop_start()
@@ -99,8 +99,9 @@ def hostile_publisher(broker: Broker, junk: list[bytes], flood_first: bool = Fal
         for data in junk[-300:] if flood_first else []:
             hostile.publish(TOPIC, data)
         while not stop.is_set():
-            for data in junk[:-300]:
-                hostile.publish(TOPIC, data)
+            for topic in topics:
+                for data in junk[:-300]:
+                    hostile.publish(topic, data)
             stop.wait(0.25)
 
     flooding = threading.Thread(target=publish)

@@ -21,6 +21,8 @@ from embevo.experiment.config import load_config, parse_config
 from embevo.experiment.processes import PROCESSES_NAME, run_processes, status_of, well_formed
 from embevo.experiment.runner import Run
 from embevo.monitor.store import STORE_NAME, Store
+from embevo.radio.lockstep import answer_topic, cue_topic
+from embevo.radio.mqtt import TOPIC
 from tests.brokerkit import garbage, hostile_publisher, running_broker
 from tests.clikit import embevo, generations_done
 
@@ -29,20 +31,36 @@ COLUMNS = ("generation, robot, fitness, role, partner, chromosome, collisions, "
            "round(distance, 9), steps_FF, steps_TRL, steps_RESCUE, coverage, loop_share")
 
 
-def short(generations: int):
+SEASONS = "generation, mating_seconds, frames_sent, frames_collided, frames_lost, " \
+    "frames_damaged, joint_coverage"
+FRAMES = "generation, idx, time, source, kind, damaged, data"
+LOSSY = {"loss": 0.1, "corruption": 0.05, "duplication": 0.05}
+
+
+def short(generations: int, **radio: float):
     data = load_config("exp3").model_dump(mode="json")
     data["experiment"]["generations"] = generations
     data["season"]["seconds"] = 5.0
+    data["radio"].update(radio)
     return parse_config(data)
 
 
-def rows(folder, where: str = "") -> list[tuple]:
+def rows(folder, where: str = "", table: str = "robots", columns: str = COLUMNS
+         ) -> list[tuple]:
+    order = "generation, robot" if table == "robots" else "generation" + (
+        ", idx" if table == "frames" else "")
     store = Store.open_readonly(folder / STORE_NAME)
     try:
-        return store.query(f"SELECT {COLUMNS} FROM robots WHERE replicate = 0 {where} "
-                           "ORDER BY generation, robot")
+        return store.query(f"SELECT {columns} FROM {table} WHERE replicate = 0 {where} "
+                           f"ORDER BY {order}")
     finally:
         store.close()
+
+
+def records(folder) -> dict[str, list[tuple]]:
+    """Every record a lock-step run must share with the one-process run."""
+    return {"robots": rows(folder), "seasons": rows(folder, table="seasons", columns=SEASONS),
+            "frames": rows(folder, table="frames", columns=FRAMES)}
 
 
 @pytest.fixture
@@ -51,23 +69,46 @@ def broker(tmp_path):
         yield running
 
 
-@pytest.fixture(scope="module")
-def in_process(tmp_path_factory):
-    out = tmp_path_factory.mktemp("inprocess") / "run"
-    run = Run.start(short(5), out)
+def one_process(config, out) -> dict[str, list[tuple]]:
+    run = Run.start(config, out)
     run.run()
     run.close()
-    return rows(out)
+    return records(out)
 
 
-def test_five_generations_over_mqtt_equal_the_in_process_run(tmp_path, broker, in_process):
-    """Same seed, lossless link, lock-step: the same fitness, breeding plans and
-    chromosomes (and collisions, distance and commands) as the run in one process."""
+@pytest.fixture(scope="module")
+def in_process_records(tmp_path_factory):
+    return one_process(short(5), tmp_path_factory.mktemp("inprocess") / "run")
+
+
+@pytest.fixture(scope="module")
+def in_process(in_process_records):
+    return in_process_records["robots"]
+
+
+def test_five_generations_over_mqtt_equal_the_in_process_run(tmp_path, broker,
+                                                             in_process_records):
+    """Same seed, lock-step: the same fitness, breeding plans and chromosomes (and
+    collisions, distance and commands), the same mating seasons and the same frames on
+    the air as the run in one process, whatever the machine's load: the mating season
+    runs on the air's clock, which waits for every robot."""
     out = tmp_path / "processes"
     assert run_processes(short(5), out, broker.broker, time_scale=SCALE) == 5
-    assert rows(out) == in_process
+    assert records(out) == in_process_records
+    assert len(in_process_records["frames"]) > 5 * 6
     started = json.loads((out / PROCESSES_NAME).read_text())
     assert sorted(started["robots"]) == [str(i) for i in range(1, 7)]
+
+
+def test_a_lossy_radio_in_lock_step_loses_what_the_one_process_run_loses(tmp_path, broker):
+    """Loss, corruption and duplication come from the air's own random stream, seeded as
+    in one process: the same frames are lost and damaged, so the same robots mate."""
+    config = short(3, **LOSSY)
+    expected = one_process(config, tmp_path / "one")
+    assert sum(r[4] + r[5] for r in expected["seasons"]) > 0  # the faults did happen
+    out = tmp_path / "processes"
+    assert run_processes(config, out, broker.broker, time_scale=SCALE) == 3
+    assert records(out) == expected
 
 
 def background(config, out, broker, **options) -> threading.Thread:
@@ -123,17 +164,39 @@ def test_the_broker_killed_and_restarted_mid_run(tmp_path, broker):
     assert sum(r[3] != "dead" for r in found if r[0] == 4) == 6
 
 
-def test_a_garbage_publisher_on_the_radio_changes_nothing(tmp_path, broker, in_process):
+def test_garbage_on_the_radio_and_the_air_links_changes_nothing(tmp_path, broker,
+                                                                in_process_records):
+    """Garbage on the shared radio topic, on every robot's cues and on every robot's
+    answers: the lock-step run's records equal the one-process run's, and what each side
+    dropped is counted in the store's meta."""
     out = tmp_path / "garbage"
-    with hostile_publisher(broker.broker, garbage(np.random.default_rng(3), 1)):
+    topics = (TOPIC, *(t for i in range(1, 7) for t in (cue_topic(i), answer_topic(i))))
+    with hostile_publisher(broker.broker, garbage(np.random.default_rng(3), 1),
+                           topics=topics):
         assert run_processes(short(3), out, broker.broker, time_scale=SCALE) == 3
-    assert rows(out) == in_process[:18]
+    found = records(out)
+    assert found["robots"] == in_process_records["robots"][:18]
+    assert found["seasons"] == in_process_records["seasons"][:3]
     store = Store.open_readonly(out / STORE_NAME)
     try:
-        damaged = store.query("SELECT sum(frames_damaged) FROM seasons")[0][0]
+        dropped = store.meta()["link_dropped"]
     finally:
         store.close()
-    assert damaged > 0
+    assert dropped["world"] > 0 and all(dropped[str(i)] > 0 for i in range(1, 7))
+
+
+def test_garbage_on_the_radio_in_real_time_is_dropped_and_counted(tmp_path, broker):
+    """In real time the radio is the broker's shared topic on the wall clock: no
+    equality is claimed, but the run goes on with every robot and the monitor counts
+    the garbage it heard as damaged frames."""
+    out = tmp_path / "garbage"
+    with hostile_publisher(broker.broker, garbage(np.random.default_rng(3), 1)):
+        assert run_processes(short(2), out, broker.broker, time_scale=SCALE,
+                             lockstep=False) == 2
+    found = rows(out)
+    assert len(found) == 12 and all(r[3] != "dead" for r in found)
+    damaged = rows(out, table="seasons", columns="frames_damaged")
+    assert all(n > 0 for (n,) in damaged)
 
 
 @pytest.mark.parametrize("topic, payload", [

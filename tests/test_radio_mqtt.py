@@ -171,3 +171,16 @@ def test_a_garbage_publisher_changes_nothing_and_the_season_ends_on_time(broker)
         for radio in links:
             radio.close()
 
+
+
+def test_an_answer_on_the_air_is_read_back_whole_or_refused():
+    from embevo.radio.lockstep import Answer
+
+    answer = Answer(7, 12.25, False, (b"\x01\x02\x03", b"\xff" * 40))
+    assert Answer.unpack(answer.pack()) == answer
+    assert Answer.unpack(Answer(8, None, True, ()).pack()) == Answer(8, None, True, ())
+    packed = answer.pack()
+    for bad in (packed[:5], packed[:-1], packed + b"\x00", packed + b"\x00\x00",
+                packed[:12] + b"\x02" + packed[13:]):
+        with pytest.raises(ValueError):
+            Answer.unpack(bad)

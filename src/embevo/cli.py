@@ -434,6 +434,9 @@ def robot(
     corruption: Annotated[float | None, typer.Option(
         help="Share of received frames damaged [default: the config's radio.corruption].",
         min=0.0, max=1.0)] = None,
+    real_time: Annotated[bool, typer.Option(
+        help="The radio on the broker's shared topic in (scaled) real time, not on the "
+             "world's air in lock-step (as the world process's --real-time).")] = False,
 ) -> None:
     """One robot of replicate 0 as its own process: its sensors and motors from the world
     process, its radio on the broker. (`embevo run --processes` starts each robot as
@@ -449,7 +452,8 @@ def robot(
     faults = LinkFaults(settings.radio.loss if loss is None else loss,
                         settings.radio.corruption if corruption is None else corruption)
     try:
-        live(robot_birth(settings, robot_id), Broker.parse(broker), epoch, time_scale, faults)
+        live(robot_birth(settings, robot_id), Broker.parse(broker), epoch, time_scale, faults,
+             lockstep=not real_time)
     except BrokerError as error:
         fail(str(error))
 

@@ -37,6 +37,7 @@ from embevo.experiment.config import Config
 from embevo.experiment.runner import (
     mating_rules,
     network_spec,
+    new_medium,
     new_robot,
     new_world,
     replicate_connectivity,
@@ -53,6 +54,8 @@ from embevo.monitor.store import (
     finite_or_none,
 )
 from embevo.radio.frames import Channel, FrameError, decode
+from embevo.radio.lockstep import HEARD, HEARD_TOPIC, RemoteNode, answer_topic
+from embevo.radio.medium import SimMedium
 from embevo.radio.mqtt import TOPIC, Broker, BrokerError, connect, nodelay
 from embevo.ramnet import CODE_COUNT
 from embevo.robot.process import (
@@ -70,6 +73,8 @@ from embevo.world.recording import Recording, buffers
 from embevo.world.season import COLLISIONS
 
 MONITOR_STATUS = f"{ROOT}/monitor/status"
+MATING_TOPIC = f"{ROOT}/world/mating"
+"""The world's radio counts of a lock-step mating season, for the monitor."""
 PROCESSES_NAME = "processes.json"
 """In a process run's folder: the broker and the PID of each process it started."""
 ASK_AGAIN = 0.5
@@ -96,8 +101,10 @@ def client(name: str, broker: Broker) -> mqtt.Client:
 class Inbox:
     """Messages of the topics a client subscribed to, as (topic, payload), in order."""
 
-    def __init__(self, c: mqtt.Client, topics: list[str]) -> None:
+    def __init__(self, c: mqtt.Client, topics: list[str], apart: tuple[str, ...] = ()) -> None:
         self.queue: queue.Queue[tuple[str, bytes]] = queue.Queue()
+        self.apart: dict[str, queue.Queue[bytes]] = {t: queue.Queue() for t in apart}
+        topics = [*topics, *apart]
         subscribed = queue.Queue()
 
         def on_connect(cl, userdata, flags, reason, properties) -> None:
@@ -107,16 +114,30 @@ class Inbox:
 
         c.on_connect = on_connect
         c.on_subscribe = lambda *args: subscribed.put(True)
-        c.on_message = lambda cl, userdata, m: self.queue.put((m.topic, bytes(m.payload)))
+        c.on_message = self._on_message
         c.subscribe([(t, 1) for t in topics])
         try:
             subscribed.get(timeout=10)
         except queue.Empty:
             raise BrokerError("the broker did not take the subscriptions") from None
 
+    def _on_message(self, cl, userdata, m) -> None:
+        apart = self.apart.get(m.topic)
+        if apart is not None:
+            apart.put(bytes(m.payload))
+        else:
+            self.queue.put((m.topic, bytes(m.payload)))
+
     def get(self, timeout: float) -> tuple[str, bytes] | None:
         try:
             return self.queue.get(timeout=max(0.0, timeout))
+        except queue.Empty:
+            return None
+
+    def get_apart(self, topic: str, timeout: float) -> bytes | None:
+        """The next message of a topic kept apart (a robot's answers on the air)."""
+        try:
+            return self.apart[topic].get(timeout=max(0.0, timeout))
         except queue.Empty:
             return None
 
@@ -154,8 +175,11 @@ class WorldProcess:
         c = client("world", self.broker)
         topics = [f"{ROOT}/robot/{i}/{kind}" for i in range(1, robots + 1)
                   for kind in ("motors", "status")]
-        inbox = Inbox(c, [*topics, MONITOR_STATUS])
+        inbox = Inbox(c, [*topics, MONITOR_STATUS],
+                      tuple(answer_topic(i) for i in range(1, robots + 1)) if self.lockstep
+                      else ())
         self.alive = set(range(1, robots + 1))
+        air = self._air(c, inbox) if self.lockstep else None
         try:
             self._await_monitor(inbox)
             done = 0
@@ -164,12 +188,55 @@ class WorldProcess:
                 if not self.alive:
                     break
                 self._working_season(c, inbox, world, levels)
+                if air is not None:
+                    self._mating_season(c, g, *air)
                 done += 1
             return done
         finally:
             c.publish(EVENTS, json.dumps({"event": "end"}), qos=1).wait_for_publish(5)
             c.disconnect()
             c.loop_stop()
+
+    def _air(self, c: mqtt.Client, inbox: Inbox) -> tuple[SimMedium, list[RemoteNode]]:
+        """The replicate's radio medium, as in a one-process run, with every robot's radio
+        a remote node on it and the monitor's receiver listening."""
+        medium = new_medium(self.config, 0)
+        medium.listen(lambda data, when, collided: c.publish(
+            HEARD_TOPIC, HEARD.pack(when, collided) + data, qos=1))
+        nodes = [RemoteNode(i, medium, lambda topic, cue: c.publish(topic, cue, qos=1),
+                            lambda i, wait: inbox.get_apart(answer_topic(i), wait),
+                            self.silence, self.alive.discard)
+                 for i in range(1, self.config.population.robots + 1)]
+        for node in nodes:
+            medium.attach(node)
+        return medium, nodes
+
+    def _mating_season(self, c: mqtt.Client, g: int, medium: SimMedium,
+                       nodes: list[RemoteNode]) -> None:
+        """Generation g's mating season on the simulated air (lock-step), as the runner's
+        `run_mating_season` drives it; its radio counts go to the monitor."""
+        medium.advance(self.config.season.seconds)
+        start = medium.clock
+        live = [node for node in nodes if node.node_id in self.alive]
+        for node in live:
+            node.begin()
+            medium.wake(node.node_id)
+
+        def over() -> bool:
+            return all(n.finished or not medium.alive(n.node_id) for n in live)
+
+        medium.run(over, start + 2 * self._rules().longest_season())
+        stats = medium.stats
+        c.publish(MATING_TOPIC, json.dumps({
+            "generation": g, "alive": sorted(self.alive), "over": over(),
+            "seconds": medium.clock - start, "sent": stats.sent, "collided": stats.collided,
+            "lost": stats.lost, "damaged": stats.damaged,
+            "dropped": sum(node.dropped for node in nodes)}), qos=1)
+        medium.settle()
+
+    def _rules(self):
+        layout = ChromosomeLayout(network_spec(self.config).total_bits)
+        return mating_rules(self.config, child(self.config.experiment.seed, 0), layout)
 
     def _await_monitor(self, inbox: Inbox) -> None:
         deadline = time.monotonic() + self.first_silence
@@ -196,9 +263,9 @@ class WorldProcess:
         return ready
 
     def _mating_bound(self) -> float:
-        layout = ChromosomeLayout(network_spec(self.config).total_bits)
-        rules = mating_rules(self.config, child(self.config.experiment.seed, 0), layout)
-        return 2 * rules.longest_season() * self.time_scale + MATING_DELAY
+        if self.lockstep:
+            return 0.0  # the mating season is over before the world waits
+        return 2 * self._rules().longest_season() * self.time_scale + MATING_DELAY
 
     def _working_season(self, c: mqtt.Client, inbox: Inbox, world, ready: dict) -> None:
         robots = self.config.population.robots
@@ -233,7 +300,7 @@ class WorldProcess:
         mating_at = time.time() + MATING_DELAY
         for i in sorted(self.alive):
             c.publish(senses_topic(i), Senses(steps, 0, executed[i - 1], collided[i - 1],
-                                              True, mating_at).pack(), qos=0)
+                                              True, mating_at).pack(), qos=1)
         seen = world.exploration()
         live = [i in self.alive for i in range(1, robots + 1)]
         c.publish(f"{ROOT}/world/season", json.dumps({
@@ -241,6 +308,7 @@ class WorldProcess:
             "collisions": world.status[0, :, COLLISIONS].tolist(),
             "distance": distance[0].tolist(),
             "command_steps": score[0, :, -(COMMAND_COUNT + 1):].tolist(),
+            "lockstep": self.lockstep,
             "coverage": seen.coverage[0].tolist(),
             "loop_share": [finite_or_none(v) for v in seen.loop_share[0]],
             "joint_coverage": joint_coverage(seen.visited[0].reshape(robots, -1),
@@ -295,14 +363,16 @@ class MonitorProcess:
             "config": config.model_dump(mode="json"), "arena": arena.layout.model_dump(
                 mode="json"), "embevo": __version__, "replicates": [0], "processes": True})
         c = client("monitor", self.broker)
-        inbox = Inbox(c, [TOPIC, f"{ROOT}/robot/+/status", f"{ROOT}/world/season", EVENTS])
+        inbox = Inbox(c, [TOPIC, HEARD_TOPIC, f"{ROOT}/robot/+/status", f"{ROOT}/world/season",
+                          MATING_TOPIC, EVENTS])
         c.publish(MONITOR_STATUS, json.dumps({"event": "ready"}), qos=1, retain=True)
         channel = Channel(bit_rate=config.radio.bit_rate)
-        done, self._ended = 0, False
+        done, self._ended, self.dropped = 0, False, {}
         try:
             while not self._ended and (
                     g := self._generation(inbox, store, channel, done, robots)) is not None:
                 done = g + 1
+                store.note("link_dropped", self.dropped)
         finally:
             c.publish(MONITOR_STATUS, b"", qos=1, retain=True).wait_for_publish(5)
             c.disconnect()
@@ -319,42 +389,55 @@ class MonitorProcess:
                 return None
             if got[0].endswith("/world/season"):
                 season = json.loads(got[1])
+        lockstep = bool(season.get("lockstep"))
         alive = set(season["alive"])
         mated: dict[int, dict] = {}
         frames: list[FrameRecord] = []
+        mating: dict | None = None
         started = time.time()
-        while set(mated) < alive:
+        while set(mated) < alive or (lockstep and mating is None):
             got = inbox.get(self.silence + 2 * 60 - (time.time() - started))
             if got is None:
                 break
             topic, payload = got
-            if topic == TOPIC:
-                frames.append(self._frame(g, len(frames), payload))
-                continue
-            if topic == EVENTS:
+            if topic == TOPIC and not lockstep:
+                frames.append(self._frame(g, len(frames), payload, time.time(), False))
+            elif topic == HEARD_TOPIC and lockstep and len(payload) > HEARD.size:
+                when, collided = HEARD.unpack_from(payload)
+                frames.append(self._frame(g, len(frames), payload[HEARD.size:], when,
+                                          bool(collided)))
+            elif topic == MATING_TOPIC and lockstep:
+                mating = json.loads(payload)
+                alive &= set(mating["alive"])
+                self.dropped["world"] = mating["dropped"]
+            elif topic == EVENTS:
                 self._ended = True  # the world is done; this last mating season goes on
-                continue
-            found = status_of(topic, payload)
-            if found and found[1].get("event") == "mated" and found[1].get("generation") == g \
-                    and found[0] in alive and well_formed(found[1]):
+            elif (found := status_of(topic, payload)) and found[1].get("event") == "mated" \
+                    and found[1].get("generation") == g and found[0] in alive \
+                    and well_formed(found[1]):
                 mated[found[0]] = found[1]
+                self.dropped[str(found[0])] = found[1].get("dropped", 0)
         rows = [self._row(g, i, mated.get(i), season) for i in range(1, robots + 1)]
-        length = ((frames[-1].time - frames[0].time) / self.time_scale
-                  + channel.airtime(len(frames[-1].data)) if frames else 0.0)
-        damaged = sum(f.damaged for f in frames)
-        store.write_generation(g, rows, [SeasonRecord(0, g, length, len(frames), 0, 0, damaged,
-                                                      season.get("joint_coverage"))],
-                               frames, [], b"")
+        joint = season.get("joint_coverage")
+        if mating is not None:
+            record = SeasonRecord(0, g, mating["seconds"], mating["sent"], mating["collided"],
+                                  mating["lost"], mating["damaged"], joint)
+        else:
+            length = ((frames[-1].time - frames[0].time) / self.time_scale
+                      + channel.airtime(len(frames[-1].data)) if frames else 0.0)
+            record = SeasonRecord(0, g, length, len(frames), 0, 0,
+                                  sum(f.damaged for f in frames), joint)
+        store.write_generation(g, rows, [record], frames, [], b"")
         return g
 
     @staticmethod
-    def _frame(g: int, idx: int, data: bytes) -> FrameRecord:
+    def _frame(g: int, idx: int, data: bytes, when: float, collided: bool) -> FrameRecord:
+        """A frame the monitor heard at `when`; damaged if it collided or does not parse."""
         try:
             frame = decode(data)
-            return FrameRecord(0, g, idx, time.time(), frame.source, frame.kind.name, False,
-                               data)
+            return FrameRecord(0, g, idx, when, frame.source, frame.kind.name, collided, data)
         except FrameError:
-            return FrameRecord(0, g, idx, time.time(), -1, "?", True, data)
+            return FrameRecord(0, g, idx, when, -1, "?", True, data)
 
     @staticmethod
     def _row(g: int, i: int, report: dict | None, season: dict) -> RobotRecord:
@@ -511,7 +594,7 @@ def run_processes(config: Config, out: Path, broker: Broker | None = None,
                 children.append(subprocess.Popen(
                     [sys.executable, "-m", "embevo.robot.process", "--birth", str(birth),
                      "--broker", broker.url, "--epoch", epoch, "--time-scale",
-                     str(time_scale)]))
+                     str(time_scale), *([] if lockstep else ["--real-time"])]))
             world = subprocess.Popen([*python, "world", *common, "--time-scale",
                                       str(time_scale), *([] if lockstep else ["--real-time"])])
             children.append(world)

@@ -146,13 +146,18 @@ def replicate_connectivity(config: Config, b: int) -> np.ndarray:
     return connectivity_matrix(network_spec(config), generator(child(config.experiment.seed, b), 0))
 
 
+def new_medium(config: Config, b: int) -> SimMedium:
+    """Replicate b's radio medium, with its own random stream: the same air whether the
+    robots run in the runner or as processes in lock-step."""
+    r = config.radio
+    return SimMedium(MediumConfig(channel=channel(config), loss=r.loss,
+                                  corruption=r.corruption, duplication=r.duplication),
+                     generator(child(config.experiment.seed, b), 3))
+
+
 def new_replicate(config: Config, b: int) -> Replicate:
     """Replicate b as it starts: connectivity, robots, radio, monitor."""
-    seed = child(config.experiment.seed, b)
-    r = config.radio
-    medium = SimMedium(MediumConfig(channel=channel(config), loss=r.loss,
-                                    corruption=r.corruption, duplication=r.duplication),
-                       generator(seed, 3))
+    medium = new_medium(config, b)
     listener = Listener()
     medium.listen(listener)
     robots = []

@@ -276,6 +276,12 @@ class Records:
         with self._guard("read its records"):
             return self._db.execute(sql, args).fetchall()
 
+    def note(self, key: str, value: object) -> None:
+        """Set one meta entry (a process run's link counts, written when it ends)."""
+        with self._guard("write its meta"), self._db:
+            self._db.execute("INSERT OR REPLACE INTO meta VALUES (?, ?)",
+                             (key, json.dumps(value)))
+
     def meta(self) -> dict[str, object]:
         with self._guard("read its meta"):
             rows = self._db.execute("SELECT key, value FROM meta").fetchall()

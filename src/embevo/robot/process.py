@@ -30,6 +30,7 @@ from embevo.commands import TRAVEL_COMMANDS
 from embevo.fitness import COMMAND_SET_FIELDS, FitnessRules
 from embevo.genome import PER_FULL_SPEED
 from embevo.radio.frames import Channel
+from embevo.radio.lockstep import LockstepRadio
 from embevo.radio.mqtt import (
     Broker,
     BrokerError,
@@ -221,13 +222,21 @@ def bits_of(text: str) -> np.ndarray:
 
 
 def live(birth: dict, broker: Broker, epoch: float | None, time_scale: float,
-         faults: LinkFaults | None = None) -> int:
+         faults: LinkFaults | None = None, lockstep: bool = True) -> int:
     """Be born from `birth`, open the radio and the body link on `broker`, and live until
-    the world ends the run; the generations lived."""
-    radio_faults = faults or LinkFaults(birth["radio"]["loss"], birth["radio"]["corruption"])
-    radio = MqttRadio(birth["robot"], broker, Channel(bit_rate=birth["mating"]["bit_rate"]),
-                      time_scale, radio_faults, generator(*birth["link_rng_path"]),
-                      epoch=epoch).open()
+    the world ends the run; the generations lived. In lock-step the radio is a node of
+    the air the world simulates; in real time it is the broker's shared topic, on the
+    wall clock (with `faults` on what it receives)."""
+    radio: MqttRadio | LockstepRadio
+    if lockstep:
+        radio = LockstepRadio(birth["robot"], broker).open()
+    else:
+        radio_faults = faults or LinkFaults(birth["radio"]["loss"],
+                                            birth["radio"]["corruption"])
+        radio = MqttRadio(birth["robot"], broker,
+                          Channel(bit_rate=birth["mating"]["bit_rate"]), time_scale,
+                          radio_faults, generator(*birth["link_rng_path"]),
+                          epoch=epoch).open()
     body = BodyLink(birth["robot"], broker).open()
     try:
         return run_robot(robot_from_birth(birth, radio), radio, body, fitness_rules_of(birth),
@@ -246,20 +255,39 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--broker", required=True, help="mqtt://HOST:PORT")
     parser.add_argument("--epoch", type=float, default=None, help="the run's clock origin")
     parser.add_argument("--time-scale", type=float, default=1.0)
+    parser.add_argument("--real-time", action="store_true",
+                        help="the radio on the broker's shared topic and the wall clock, "
+                             "not on the world's air in lock-step")
     args = parser.parse_args(argv)
     try:
         with open(args.birth, encoding="utf-8") as file:
             birth = json.load(file)
         if args.time_scale <= 0:
             raise ValueError(f"--time-scale must be positive, got {args.time_scale}")
-        live(birth, Broker.parse(args.broker), args.epoch, args.time_scale)
+        live(birth, Broker.parse(args.broker), args.epoch, args.time_scale,
+             lockstep=not args.real_time)
     except (OSError, ValueError, KeyError, TypeError) as error:
         sys.stderr.write(f"error: {args.birth}: {error}\n")
         raise SystemExit(2) from None
 
 
-def run_robot(robot: Robot, radio: MqttRadio, body: BodyLink, rules: FitnessRules,
-              step_seconds: float, idle: float = 60.0) -> int:
+def mating_season(robot: Robot, radio: MqttRadio | LockstepRadio, end: Senses,
+                  generation: int, fitness: int, idle: float) -> bool:
+    """The robot's part of one mating season, on its radio; False if the world went
+    silent (the run is over for this robot)."""
+    control = robot.evolution
+    if isinstance(radio, LockstepRadio):
+        return radio.serve(control, lambda: control.end_working_season(generation, fitness),
+                           lambda: control.finished, idle)
+    time.sleep(max(0.0, end.mating_at - time.time()))
+    control.end_working_season(generation, fitness)
+    drive(control, radio, lambda: control.finished,
+          radio.now() + 2 * control.rules.longest_season())
+    return True
+
+
+def run_robot(robot: Robot, radio: MqttRadio | LockstepRadio, body: BodyLink,
+              rules: FitnessRules, step_seconds: float, idle: float = 60.0) -> int:
     """The robot's life until the world ends the run: generations lived."""
     supervisor = Supervisor(rules, step_seconds)
     control = robot.evolution
@@ -272,17 +300,17 @@ def run_robot(robot: Robot, radio: MqttRadio, body: BodyLink, rules: FitnessRule
         if end is None:
             return generation
         evaluated = "".join(map(str, robot.chromosome.tolist()))
-        time.sleep(max(0.0, end.mating_at - time.time()))
-        control.end_working_season(generation, supervisor.fitness)
-        bound = 2 * control.rules.longest_season()
-        drive(control, radio, lambda: control.finished, radio.now() + bound)
+        if not mating_season(robot, radio, end, generation, supervisor.fitness, idle) \
+                or not control.outcomes:
+            return generation
         outcome = control.outcomes[-1]
         body.report(event="mated", generation=generation, fitness=outcome.fitness,
                     score=outcome.score, role=outcome.role, partner=outcome.partner,
                     chromosome=evaluated,
                     mask="" if control.marked is None else
                     "".join(map(str, control.marked.astype(int).tolist())),
-                    damaged=control.counters.damaged)
+                    damaged=control.counters.damaged,
+                    dropped=getattr(radio, "dropped", 0))
         control.outcomes.clear()
         robot.reconfigure()
         generation += 1
