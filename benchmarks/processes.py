@@ -27,7 +27,7 @@ def option(name: str, default: float) -> float:
 
 
 def counted_run(config, out: Path, lockstep: bool, scale: float) -> tuple[float, int]:
-    with tempfile.TemporaryDirectory() as tmp, own_broker(Path(tmp)) as broker:
+    with tempfile.TemporaryDirectory() as tmp, own_broker(Path(tmp)) as (broker, _):
         counter = {"n": 0}
         lock = threading.Lock()
 

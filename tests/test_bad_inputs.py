@@ -72,6 +72,11 @@ BAD_VALUES = [
     ("navigation", "coverage", "1.5"), ("navigation", "loop_share", "-0.1"),
     ("navigation", "joint_coverage", "nan"), ("navigation", "collisions_per_minute", "-2.0"),
     ("navigation", "metres_per_minute", '"fast"'), ("navigation", "speed", "3.0"),
+    ("fitness", "initial", "9223372036854775807"),
+    ("fitness", "collision_penalty", "-9223372036854775808"),
+    ("fitness", "clear_second_reward", "4611686018427387904"),
+    ("fitness", "initial", "99999999999999999999"), ("fitness", "turn_penalty", "1000001"),
+    ("fitness", "cruise_reward", "1.5"),
 ]
 
 CONFIGS: dict[str, str | bytes] = {
@@ -103,6 +108,8 @@ CONFIGS.update({
     "deep-nesting-array": "a = " + "[" * 5000 + "]" * 5000 + "\n",
     "deep-nesting-table": "a = " + "{b = " * 2000 + "1" + "}" * 2000 + "\n",
     "too-large-file": "# " + "x" * (5 * 1024 * 1024) + "\n",
+    "fitness-beyond-a-mating-call": "[fitness]\ncollision_penalty = 1000000\n"
+                                    "[season]\nseconds = 10000.0\n",
 })
 
 
@@ -131,6 +138,34 @@ def test_an_arena_too_large_for_the_observers_cell_maps_is_refused(tmp_path):
     outcome = embevo("run", tmp_path / "many.toml", "--out", tmp_path / "out")
     assert_refused(outcome)
     assert "observer's 10 cm cell maps of 1200 robots" in outcome.err
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("as_base", [False, True])
+def test_a_huge_sparse_config_is_refused_unread(tmp_path, as_base):
+    """A 7 GB file (sparse: no disk used) as the config or as its `extends` base, under a
+    2 GB memory cap: refused from its first 4 MiB, never read whole."""
+    import resource
+    import subprocess
+    import sys
+
+    huge = tmp_path / "huge.toml"
+    with open(huge, "wb") as file:
+        file.truncate(7 * 1024**3)
+    config = huge
+    if as_base:
+        config = tmp_path / "child.toml"
+        config.write_text(f'extends = "{huge}"\n')
+
+    def cap() -> None:
+        resource.setrlimit(resource.RLIMIT_AS, (3 * 1024**3, 3 * 1024**3))
+
+    done = subprocess.run([sys.executable, "-m", "embevo", "run", str(config), "--out",
+                           str(tmp_path / "out")], capture_output=True, text=True,
+                          timeout=300, preexec_fn=cap)
+    assert done.returncode == 2, done.stderr
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and "more than 4194304 bytes" in lines[0]
     assert not (tmp_path / "out").exists()
 
 

@@ -3,6 +3,7 @@ files and API, it listens on loopback by default, and it can never write a recor
 
 from __future__ import annotations
 
+import http.client
 import json
 import signal
 import socket
@@ -309,3 +310,121 @@ def test_run_with_dashboard_serves_the_run_and_stops_on_ctrl_c(tmp_path):
     assert process.returncode == 0, err
     assert f"dashboard: http://127.0.0.1:{port}/" in err and "shows the finished run" in err
     assert "records:" in out and "Traceback" not in err
+
+
+QUERIES = {"/api/generations": ("replicate", "start", "stop"),
+           "/api/season": ("replicate", "generation"),
+           "/api/mating": ("replicate", "generation"),
+           "/api/robot": ("replicate", "generation", "robot")}
+
+
+def test_a_number_too_large_for_any_record_is_a_400_naming_it(server):
+    """Every parameter of every endpoint, at 2^63 and beyond: a 400 naming the parameter
+    and its allowed values, with the security headers, never a server error."""
+    cases = 0
+    for endpoint, names in QUERIES.items():
+        for name in names:
+            for huge in (2**63, 2**64 + 5, -(2**63) - 1, 10**30):
+                query = "&".join(f"{n}={huge if n == name else 1}" for n in names)
+                connection = http.client.HTTPConnection(server.host, server.port, timeout=30)
+                try:
+                    connection.request("GET", f"{endpoint}?{query}")
+                    response = connection.getresponse()
+                    body = json.loads(response.read())
+                finally:
+                    connection.close()
+                assert response.status == 400, (endpoint, name, huge)
+                assert name in body["error"] and "2147483647" in body["error"]
+                assert "default-src 'self'" in response.getheader("Content-Security-Policy")
+                cases += 1
+    assert cases == 40
+
+
+def request_as(server, host: str, path: str = "/api/summary") -> int:
+    connection = http.client.HTTPConnection(server.host, server.port, timeout=30)
+    try:
+        connection.request("GET", path, headers={"Host": host})
+        return connection.getresponse().status
+    finally:
+        connection.close()
+
+
+def test_only_requests_addressed_to_the_servers_own_names_are_answered(server):
+    """A page on another site whose name was pointed at 127.0.0.1 (DNS rebinding) sends
+    its own name as the Host: it gets 400, the socket too."""
+    for host in ("127.0.0.1", "localhost", f"localhost:{server.port}",
+                 f"127.0.0.1:{server.port}"):
+        assert request_as(server, host) == 200, host
+    for host in ("evil.example", f"evil.example:{server.port}", "127.0.0.1.evil.example",
+                 "localhost.evil.example", ""):
+        assert request_as(server, host) == 400, host
+        assert request_as(server, host, "/") == 400, host
+    from websockets.exceptions import InvalidStatus
+
+    with pytest.raises(InvalidStatus, match="400"), connect(
+            f"ws://127.0.0.1:{server.port}/api/live?replicate=0",
+            additional_headers={"Host": "evil.example"}) as refused:
+        refused.recv(timeout=10)
+
+
+def test_a_wildcard_address_answers_to_this_machines_names():
+    from embevo.monitor.dashboard.serving import host_names
+
+    names = host_names("0.0.0.0")
+    assert {"127.0.0.1", "localhost", socket.gethostname()} <= set(names)
+    assert "evil.example" not in names
+    assert set(host_names("10.1.2.3")) == {"10.1.2.3", "127.0.0.1", "localhost", "::1",
+                                           "[::1]"}
+
+
+def test_a_store_with_damaged_pages_is_refused_at_start(tmp_path, run_folder):
+    import shutil
+
+    from tests.test_bad_inputs import _overwrite_pages, _root_pages
+
+    damaged = tmp_path / "damaged"
+    shutil.copytree(run_folder, damaged)
+    _overwrite_pages(damaged / STORE_NAME, _root_pages(damaged / STORE_NAME, ("robots",)))
+    before = snapshot(damaged)
+    with pytest.raises(DashboardError, match="damaged records"):
+        create_app(damaged)
+    refused = embevo("dashboard", damaged, "--port", "0")
+    assert refused.code == 2 and len(refused.err_lines) == 1
+    assert "damaged records" in refused.err
+    assert snapshot(damaged) == before
+
+
+def test_the_first_ctrl_c_stops_a_server_with_a_page_and_a_live_socket_open(run_folder):
+    """One SIGINT (or SIGTERM) stops the server although a live socket and a kept-alive
+    connection are open: it gives them a second, then closes them."""
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        with socket.socket() as probe:
+            probe.bind(("127.0.0.1", 0))
+            port = probe.getsockname()[1]
+        process = subprocess.Popen([sys.executable, "-m", "embevo", "dashboard", str(run_folder),
+                                    "--port", str(port)],
+                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        try:
+            deadline = time.monotonic() + 120
+            while True:
+                try:
+                    with urllib.request.urlopen(f"http://127.0.0.1:{port}/") as answer:
+                        assert answer.status == 200
+                    break
+                except OSError:
+                    assert time.monotonic() < deadline and process.poll() is None
+                    time.sleep(0.2)
+            kept = http.client.HTTPConnection("127.0.0.1", port, timeout=30)
+            kept.request("GET", "/api/summary")
+            kept.getresponse().read()
+            with connect(f"ws://127.0.0.1:{port}/api/live?replicate=0&after=0") as live:
+                live.recv(timeout=60)
+                process.send_signal(sig)
+                out, err = process.communicate(timeout=15)
+            kept.close()
+        finally:
+            if process.poll() is None:
+                process.kill()
+                process.wait()
+        assert process.returncode in (0, -sig, 128 + sig), err
+        assert "Traceback" not in err

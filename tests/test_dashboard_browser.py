@@ -129,15 +129,21 @@ def test_play_advances_the_robots(shown, tmp_path):
     shown.wait_until("window.embevo.season !== null")
     start = robots_at(shown)
     assert shown.state("window.embevo.sample") == 0
-    shown.page.locator("#speed").select_option("20")
+    # At 1x the 10 s season plays for 10 s: Pause comes long before the replay would
+    # end by itself, however slow the machine (at 20x it ended within 0.5 s, and the
+    # click meant for Pause started it again).
+    shown.page.locator("#speed").select_option("1")
     shown.page.locator("#play").click()
-    shown.wait_until("window.embevo.sample >= 20")
+    shown.wait_until("window.embevo.sample >= 5")
     assert shown.page.locator("#play").inner_text() == "Pause"
     assert robots_at(shown) != start
     assert shown.state("document.querySelector('.trail').getAttribute('points')"
-                       ".split(' ').length") > 20
+                       ".split(' ').length") > 5
     shown.page.locator("#play").click()
+    assert shown.state("window.embevo.playing") is False
+    assert shown.page.locator("#play").inner_text() == "Play"
     paused = shown.state("window.embevo.sample")
+    assert paused < 99
     shown.page.wait_for_timeout(300)
     assert shown.state("window.embevo.sample") == paused
     shown.shot(tmp_path / "playing.png")

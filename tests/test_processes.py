@@ -6,6 +6,7 @@ at four times real time."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
@@ -93,7 +94,7 @@ def test_five_generations_over_mqtt_equal_the_in_process_run(tmp_path, broker,
     the air as the run in one process, whatever the machine's load: the mating season
     runs on the air's clock, which waits for every robot."""
     out = tmp_path / "processes"
-    assert run_processes(short(5), out, broker.broker, time_scale=SCALE) == 5
+    assert run_processes(short(5), out, broker.broker, time_scale=SCALE).recorded == 5
     assert records(out) == in_process_records
     assert len(in_process_records["frames"]) > 5 * 6
     started = json.loads((out / PROCESSES_NAME).read_text())
@@ -107,14 +108,14 @@ def test_a_lossy_radio_in_lock_step_loses_what_the_one_process_run_loses(tmp_pat
     expected = one_process(config, tmp_path / "one")
     assert sum(r[4] + r[5] for r in expected["seasons"]) > 0  # the faults did happen
     out = tmp_path / "processes"
-    assert run_processes(config, out, broker.broker, time_scale=SCALE) == 3
+    assert run_processes(config, out, broker.broker, time_scale=SCALE).recorded == 3
     assert records(out) == expected
 
 
 def background(config, out, broker, **options) -> threading.Thread:
     result = {}
     thread = threading.Thread(target=lambda: result.setdefault(
-        "done", run_processes(config, out, broker, time_scale=SCALE, **options)))
+        "done", run_processes(config, out, broker, time_scale=SCALE, **options).recorded))
     thread.result = result
     thread.start()
     return thread
@@ -173,7 +174,7 @@ def test_garbage_on_the_radio_and_the_air_links_changes_nothing(tmp_path, broker
     topics = (TOPIC, *(t for i in range(1, 7) for t in (cue_topic(i), answer_topic(i))))
     with hostile_publisher(broker.broker, garbage(np.random.default_rng(3), 1),
                            topics=topics):
-        assert run_processes(short(3), out, broker.broker, time_scale=SCALE) == 3
+        assert run_processes(short(3), out, broker.broker, time_scale=SCALE).recorded == 3
     found = records(out)
     assert found["robots"] == in_process_records["robots"][:18]
     assert found["seasons"] == in_process_records["seasons"][:3]
@@ -192,7 +193,7 @@ def test_garbage_on_the_radio_in_real_time_is_dropped_and_counted(tmp_path, brok
     out = tmp_path / "garbage"
     with hostile_publisher(broker.broker, garbage(np.random.default_rng(3), 1)):
         assert run_processes(short(2), out, broker.broker, time_scale=SCALE,
-                             lockstep=False) == 2
+                             lockstep=False).recorded == 2
     found = rows(out)
     assert len(found) == 12 and all(r[3] != "dead" for r in found)
     damaged = rows(out, table="seasons", columns="frames_damaged")
@@ -247,3 +248,128 @@ def test_bad_robot_and_process_options_are_one_line(tmp_path):
                            "--broker", "mqtt://127.0.0.1:1"], capture_output=True, text=True,
                           timeout=120)
     assert done.returncode == 2 and "Traceback" not in done.stderr and "birth.json" in done.stderr
+
+
+SHORT_TOML = 'extends = "exp3"\n[experiment]\ngenerations = {generations}\n[season]\nseconds = 5.0\n'
+
+
+def alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    return True
+
+
+def test_run_processes_from_the_command_line_as_a_user_sees_it(tmp_path):
+    """`embevo run --processes`: progress, provenance, figures and the behaviour line as
+    `embevo run` gives them; `resume` says truly why such a run cannot be resumed."""
+    config = tmp_path / "short.toml"
+    config.write_text(SHORT_TOML.format(generations=3))
+    out = tmp_path / "run"
+    done = embevo("run", config, "--processes", "--out", out)
+    assert done.code == 0, done.err
+    assert "generation 3/3" in done.err and "3 generations in" in done.err
+    assert "behaviour:" in done.out and "records:" in done.out and "figures:" in done.out
+    assert (out / "figures" / "fitness-average-best.png").is_file()
+    sessions = json.loads((out / "run.json").read_text())["sessions"]
+    assert sessions[-1]["outcome"] == "finished" and sessions[-1]["generations_done"] == 3
+    started = json.loads((out / PROCESSES_NAME).read_text())
+    assert "mosquitto" in started and "driver" in started
+    refused = embevo("resume", out)
+    assert refused.code == 2 and len(refused.err_lines) == 1
+    assert "cannot be resumed" in refused.err and "--processes" in refused.err
+
+
+def test_a_run_whose_robots_all_die_says_so_and_fails(tmp_path):
+    """Every robot process killed at once after the first generation: the world stops,
+    and the run says it recorded fewer generations than asked, exiting 1."""
+    config = tmp_path / "short.toml"
+    config.write_text(SHORT_TOML.format(generations=6))
+    out = tmp_path / "run"
+    process = subprocess.Popen([sys.executable, "-m", "embevo", "run", str(config),
+                                "--processes", "--out", str(out)],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        wait_for(lambda: generations_done(out) >= 1)
+        for pid in json.loads((out / PROCESSES_NAME).read_text())["robots"].values():
+            os.kill(pid, signal.SIGKILL)
+        stdout, stderr = process.communicate(timeout=600)
+    finally:
+        if process.poll() is None:
+            process.kill()
+    assert process.returncode == 1, stderr
+    assert "of 6 generations" in stderr and "Traceback" not in stderr
+    sessions = json.loads((out / "run.json").read_text())["sessions"]
+    assert sessions[-1]["outcome"] == "failed"
+
+
+def test_a_killed_driver_leaves_no_process_behind(tmp_path):
+    """SIGKILL of `embevo run --processes`: its mosquitto, world, monitor and robots all
+    end (each dies with the driver), and every PID is in processes.json."""
+    config = tmp_path / "short.toml"
+    config.write_text(SHORT_TOML.format(generations=20))
+    out = tmp_path / "run"
+    process = subprocess.Popen([sys.executable, "-m", "embevo", "run", str(config),
+                                "--processes", "--out", str(out)],
+                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        wait_for(lambda: generations_done(out) >= 1)
+        started = json.loads((out / PROCESSES_NAME).read_text())
+        pids = [started["mosquitto"], started["world"], started["monitor"],
+                *started["robots"].values()]
+        assert all(alive(pid) for pid in pids)
+        process.kill()
+        process.wait(60)
+        wait_for(lambda: not any(alive(pid) for pid in pids), timeout=60)
+    finally:
+        if process.poll() is None:
+            process.kill()
+
+
+class SilentListener:
+    """A TCP listener that accepts connections and never says a word (not MQTT)."""
+
+    def __init__(self) -> None:
+        import socket
+
+        self.sock = socket.socket()
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.listen(8)
+        self.port = self.sock.getsockname()[1]
+        self.held: list = []
+        self.thread = threading.Thread(target=self._accept, daemon=True)
+        self.thread.start()
+
+    def _accept(self) -> None:
+        with contextlib.suppress(OSError):
+            while True:
+                self.held.append(self.sock.accept()[0])
+
+    def close(self) -> None:
+        for conn in self.held:
+            conn.close()
+        self.sock.close()
+
+
+@pytest.mark.parametrize("address", [
+    "mqtt://[::1:1883", "mqtt://127.0.0.1:1", "mqtt://nohost.invalid:1883",
+    "mqtt://user:secret@127.0.0.1:1883", "mqtt://127.0.0.1", "mqtt://127.0.0.1:1883/x",
+    "http://127.0.0.1:1883", "mqtt://127.0.0.1:99999", "SILENT",
+])
+def test_a_bad_broker_is_one_line_promptly_and_writes_nothing(tmp_path, address):
+    listener = SilentListener() if address == "SILENT" else None
+    if listener is not None:
+        address = f"mqtt://127.0.0.1:{listener.port}"
+    try:
+        started = time.monotonic()
+        refused = embevo("run", "exp3", "--processes", "--broker", address,
+                         "--out", tmp_path / "never")
+        took = time.monotonic() - started
+    finally:
+        if listener is not None:
+            listener.close()
+    assert refused.code == 2 and len(refused.err_lines) == 1, refused.err
+    assert "Traceback" not in refused.err
+    assert not (tmp_path / "never").exists()
+    assert took < 60  # not the 20 s per try of a client that waits to be answered

@@ -9,6 +9,7 @@ import csv
 import json
 import signal
 import socket
+import sqlite3
 import subprocess
 import sys
 import time
@@ -253,6 +254,16 @@ BAD_SWEEPS = [
     (["--replicates", "0"], "replicates"),
     (["--grid", "evolution.mutation_rate=0.1", "--grid", "evolution.mutation_rate=0.2"],
      "twice"),
+    (["--grid", "world.arena=nowhere.toml"], "nowhere.toml"),
+    (["--grid", "world.arena=complex,nowhere.toml"], "nowhere.toml"),
+    (["--generations", "0"], "--generations"),
+    (["--generations", "-2"], "--generations"),
+    (["--scheduler", "tcp://127.0.0.1:1"], "no Dask scheduler at tcp://127.0.0.1:1"),
+    (["--scheduler", "tcp://127.0.0.1"], "tcp://HOST:PORT"),
+    ([arg for path in ("evolution.mutation_rate", "world.noise_sd", "world.false_rate",
+                       "radio.loss")
+      for arg in ("--grid", f"{path}=" + ",".join(f"0.0{i:03d}" for i in range(56)))],
+     "at most 10,000"),
 ]
 
 
@@ -275,6 +286,44 @@ def test_a_bad_study_file_is_refused(tmp_path):
                      '[grid]\n"world.arena" = []\n')
     assert_refused(embevo("sweep", study, "--out", tmp_path / "out"), contains="grid")
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize(("content", "named"), [
+    (b"[sweep\nname = 's'\n", "not valid TOML"),
+    (b"[sweep]\nname = '\xff\xfe'\n", "not a UTF-8 text file"),
+])
+def test_a_study_file_that_is_not_toml_says_so(tmp_path, content, named):
+    study = tmp_path / "study.toml"
+    study.write_bytes(content)
+    before = snapshot(tmp_path)
+    assert_refused(embevo("sweep", study, "--out", tmp_path / "out"), contains=named)
+    assert snapshot(tmp_path) == before
+
+
+def test_resume_of_a_sweep_with_damaged_meta_leaves_its_store_as_it_was(tmp_path):
+    path = tiny(tmp_path)
+    out = tmp_path / "out"
+    assert embevo("sweep", path, "--replicates", "1", "--workers", "1", "--out", out).code == 0
+    db = sqlite3.connect(out / "sweep.sqlite")
+    with db:
+        db.execute("UPDATE meta SET value = '{not json' WHERE key = 'spec'")
+    db.execute("PRAGMA journal_mode=DELETE")
+    db.close()
+    before = snapshot(tmp_path)
+    assert_refused(embevo("sweep", "--resume", out))
+    assert snapshot(tmp_path) == before
+
+
+def test_export_keeps_an_existing_file_unless_forced(tmp_path):
+    path = tiny(tmp_path)
+    out = tmp_path / "out"
+    assert embevo("sweep", path, "--replicates", "1", "--workers", "1", "--out", out).code == 0
+    kept = tmp_path / "mine.csv"
+    kept.write_text("my own table\n")
+    assert_refused(embevo("export", out, "--to", kept), contains="--force")
+    assert kept.read_text() == "my own table\n"
+    assert embevo("export", out, "--to", kept, "--force").code == 0
+    assert kept.read_text().startswith("label") or "generation" in kept.read_text()
 
 
 def test_bootstrap_interval_and_p_value_are_scipys():

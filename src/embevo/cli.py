@@ -11,7 +11,7 @@ from __future__ import annotations
 import os
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Annotated
@@ -39,7 +39,7 @@ from embevo.experiment.config import (
     parse_config,
     preset_files,
 )
-from embevo.experiment.runner import GenerationSummary, Run, RunError
+from embevo.experiment.runner import Run, RunError
 from embevo.monitor.dashboard import HOST as DASHBOARD_HOST
 from embevo.monitor.dashboard import PORT as DASHBOARD_PORT
 from embevo.monitor.store import STORE_NAME, Store, StoreError
@@ -103,31 +103,40 @@ def output_folder(out: str | None, config: Config) -> Path:
     return Path(out)
 
 
-def drive(run: Run) -> None:
-    """Run the remaining generations with a progress bar on a terminal, or a log line
-    every `LOG_EVERY` generations elsewhere."""
-    total = run.config.experiment.generations
-    started = time.perf_counter()
+@contextmanager
+def generation_progress(name: str, total: int, done: int
+                        ) -> Iterator[Callable[[int, float, float, float], None]]:
+    """A way to show generations done (count, average and best fitness of the last one,
+    seconds elapsed): a bar on a terminal, a log line every `LOG_EVERY` generations
+    elsewhere. The bar shows no fitness until the first generation ends."""
     if not console.is_terminal:
-        def line(summary: GenerationSummary) -> None:
-            done = summary.generation + 1
+        def line(done: int, average: float, best: float, elapsed: float) -> None:
             if done % LOG_EVERY == 0 or done == total:
-                log(f"generation {done}/{total}  average {summary.average:7.1f}  "
-                    f"best {summary.best:7.1f}  elapsed {time.perf_counter() - started:6.1f} s")
+                log(f"generation {done}/{total}  average {average:7.1f}  "
+                    f"best {best:7.1f}  elapsed {elapsed:6.1f} s")
 
-        run.run(line)
+        yield line
         return
     columns = (TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
-               TextColumn("avg {task.fields[average]:7.1f}  best {task.fields[best]:7.1f}"),
+               TextColumn("avg {task.fields[average]}  best {task.fields[best]}"),
                TimeElapsedColumn(), TimeRemainingColumn())
-    with Progress(*columns, console=console) as progress:
-        task = progress.add_task(run.config.experiment.name, total=total,
-                                 completed=run.generation, average=0.0, best=0.0)
+    waiting = "      -"
+    with Progress(*columns, console=console) as bar:
+        task = bar.add_task(name, total=total, completed=done, average=waiting, best=waiting)
 
-        def show(summary: GenerationSummary) -> None:
-            progress.update(task, advance=1, average=summary.average, best=summary.best)
+        def show(done: int, average: float, best: float, elapsed: float) -> None:
+            bar.update(task, completed=done, average=f"{average:7.1f}", best=f"{best:7.1f}")
 
-        run.run(show)
+        yield show
+
+
+def drive(run: Run) -> None:
+    """Run the remaining generations, showing each (`generation_progress`)."""
+    started = time.perf_counter()
+    with generation_progress(run.config.experiment.name, run.config.experiment.generations,
+                             run.generation) as show:
+        run.run(lambda summary: show(summary.generation + 1, summary.average, summary.best,
+                                     time.perf_counter() - started))
 
 
 def carry_out(run: Run) -> None:
@@ -241,10 +250,10 @@ def run(
                      if v is not None}
         config = override(config, "experiment", **overrides)
         target = output_folder(out, config)
-        if processes:
-            run_as_processes(config, target, broker, time_scale, real_time, force)
-            return
         provenance = runfolder.provenance(experiment, overrides, config.experiment.seed)
+        if processes:
+            run_as_processes(config, target, broker, time_scale, real_time, force, provenance)
+            return
         active = Run.start(config, target, force=force, provenance=provenance)
     except USER_ERRORS as error:
         fail(str(error))
@@ -302,6 +311,7 @@ def sweep(
         Sweep,
         SweepError,
         SweepSpec,
+        check_scheduler,
         is_study,
         load_study,
         parse_grid,
@@ -317,10 +327,15 @@ def sweep(
         if resume is not None:
             if experiment or grid or preset or replicates or out or force:
                 fail("--resume takes only the folder (and --scheduler, --workers)")
+            check_scheduler(scheduler)
             active = Sweep.resume(resume)
         else:
             if experiment is None:
                 fail("give a preset, a config file or a study file (or --resume DIR)")
+            if generations is not None and generations < 1:
+                fail(f"--generations must be 1 or more, got {generations}")
+            if replicates is not None and replicates < 1:
+                fail(f"--replicates must be 1 or more, got {replicates}")
             if is_study(experiment):
                 spec = load_study(Path(experiment))
             else:
@@ -331,11 +346,12 @@ def sweep(
             extra_grid = tuple(parse_grid(g) for g in grid or [])
             spec = SweepSpec(spec.name, spec.presets + tuple(preset or []),
                              spec.grid + extra_grid, replicates or spec.replicates,
-                             generations or spec.generations,
+                             generations if generations is not None else spec.generations,
                              seed if seed is not None else spec.seed, spec.variants)
             target = Path(out) if out else Path("results") / f"sweep-{spec.name}"
             if out is not None and not out.strip():
                 fail("--out must name a folder (got an empty string)")
+            check_scheduler(scheduler)
             active = Sweep.start(spec, target, force=force)
     except errors as error:
         fail(str(error))
@@ -394,22 +410,56 @@ def carry_out_sweep(active, scheduler: str | None, workers: int | None,
 
 
 def run_as_processes(config: Config, target: Path, broker: str | None, time_scale: float,
-                     real_time: bool, force: bool) -> None:
+                     real_time: bool, force: bool, provenance: dict) -> None:
+    """`embevo run --processes`: the same progress, provenance, figures and last lines as
+    a run in one process; a run that falls short (fewer generations than asked, or every
+    robot dead) says so and exits 1."""
     from embevo.experiment.processes import ProcessError, run_processes
     from embevo.radio.mqtt import Broker, BrokerError
 
+    total = config.experiment.generations
+    started = time.perf_counter()
     try:
         address = None if broker is None else Broker.parse(broker)
-        log(f"processes: {config.population.robots} robots, a world and a monitor on "
-            f"{address.url if address else 'a mosquitto of its own'}")
-        started = time.perf_counter()
-        done = run_processes(config, target, address, lockstep=not real_time,
-                             time_scale=time_scale, force=force)
+        with generation_progress(config.experiment.name, total, 0) as show:
+            def progress(done: int, average: float, best: float) -> None:
+                show(done, average, best, time.perf_counter() - started)
+
+            result = run_processes(config, target, address, lockstep=not real_time,
+                                   time_scale=time_scale, force=force,
+                                   starting=lambda url: log(
+                                       f"processes: {config.population.robots} robots, a "
+                                       f"world and a monitor on {url}"),
+                                   progress=progress, record=provenance)
+    except KeyboardInterrupt:
+        log(f"interrupted: the records keep every finished generation in {target}; a run "
+            "of robot processes cannot be resumed (its robots keep their state to "
+            "themselves): run it again with --force")
+        raise typer.Exit(130) from None
     except (*USER_ERRORS, BrokerError, ProcessError) as error:
         fail(str(error))
     minutes = (time.perf_counter() - started) / 60
-    log(f"{done} generations in {60 * minutes:.1f} s ({done / minutes:.1f} a minute)")
+    log(f"{result.recorded} generations in {60 * minutes:.1f} s "
+        f"({result.recorded / minutes:.1f} a minute)")
+    store = Store.open_readonly(target / STORE_NAME)
+    try:
+        figures = draw_figures(store, target / "figures") if result.recorded else []
+        from embevo.monitor.stats import behaviour_summary
+
+        behaviour = behaviour_summary(store) if result.recorded else None
+    except (OSError, StoreError) as error:
+        fail(f"the run is recorded but its figures could not be written ({error}); "
+             f"`embevo plot {target} --figures DIR` draws them elsewhere")
+    finally:
+        store.close()
+    if behaviour:
+        typer.echo(f"behaviour: {behaviour}")
     typer.echo(f"records: {target / STORE_NAME}")
+    if figures:
+        typer.echo(f"figures: {', '.join(str(p) for p in figures if p.suffix == '.png')}")
+    if (problem := result.problem()) is not None:
+        log(f"error: {problem}; the records keep what was recorded")
+        raise typer.Exit(1)
 
 
 def process_config(path: Path) -> Config:
@@ -738,13 +788,18 @@ def export(
     to: Annotated[Path | None, typer.Option(
         help="The file to write [default: logbook.csv or .parquet in the first folder].")]
     = None,
+    force: Annotated[bool, typer.Option(help="Overwrite the --to file if it exists.")] = False,
 ) -> None:
     """Write the per-generation logbook (grid point, replicate, generation; fitness average,
-    std, min, max, best; mean distance and collisions per live robot) as CSV or Parquet."""
+    std, min, max, best; mean distance and collisions per live robot) as CSV or Parquet.
+    The logbook in the first folder is written anew each time; a --to file that exists is
+    kept unless --force."""
     from embevo.monitor.logbook import logbook_rows, write_logbook
 
     if format not in ("csv", "parquet"):
         fail(f"--format must be csv or parquet, got {format!r}")
+    if to is not None and to.exists() and not force:
+        fail(f"{to} exists; use --force to overwrite it")
     target = to or outs[0] / f"logbook.{format}"
     with subjects(outs) as found:
         rows = []

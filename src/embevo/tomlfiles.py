@@ -27,12 +27,13 @@ def shipped_files(folder: str) -> dict[str, Traversable]:
 def read_toml(source: Traversable | Path, error: type[Exception]) -> dict:
     """The parsed table of a TOML file; every failure raises `error` naming the file."""
     try:
-        data = source.read_bytes()
+        with source.open("rb") as file:
+            data = file.read(MAX_FILE_BYTES + 1)  # never more: a huge file is refused unread
     except OSError as problem:
         raise error(f"{source}: cannot be read ({problem.strerror or problem})") from None
     if len(data) > MAX_FILE_BYTES:
-        raise error(f"{source}: {len(data)} bytes; a data file may have at most "
-                    f"{MAX_FILE_BYTES} bytes")
+        raise error(f"{source}: more than {MAX_FILE_BYTES} bytes; a data file may have at "
+                    f"most {MAX_FILE_BYTES} bytes")
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as problem:

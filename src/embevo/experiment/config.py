@@ -133,25 +133,34 @@ class SeasonSection(_Section):
 CommandName = Annotated[str, one_of(COMMAND_NAMES, "command")]
 
 
+FITNESS_POINTS = 1_000_000
+"""The largest magnitude of one fitness rule's points: a season's fitness must fit the
+mating call's signed 32-bit field whatever the rules (`runnable_problems` checks the whole
+season)."""
+FitnessPoints = Annotated[int, Field(ge=-FITNESS_POINTS, le=FITNESS_POINTS, strict=True)]
+MATING_CALL_FITNESS = 2**31 - 1
+"""The largest fitness a mating call carries (a signed 32-bit field)."""
+
+
 class FitnessSection(_Section):
     """A named rule set, and any of its fields changed (unset fields keep the base's)."""
 
     rules: Annotated[str, one_of(FITNESS_PRESETS, "rules")] = "chapter-exp1"
-    initial: int | None = None
-    clear_second_reward: int | None = None
-    moving_second_reward: int | None = None
-    collision_penalty: int | None = None
+    initial: FitnessPoints | None = None
+    clear_second_reward: FitnessPoints | None = None
+    moving_second_reward: FitnessPoints | None = None
+    collision_penalty: FitnessPoints | None = None
     punished_commands: list[CommandName] | None = None
     streak_commands: list[CommandName] | None = None
     streak_seconds: Annotated[float, Field(ge=0, le=10_000)] | None = None
-    streak_penalty: int | None = None
+    streak_penalty: FitnessPoints | None = None
     clear_needs_moving: bool | None = None
     streak_mode: Literal["block", "per-second"] | None = None
     streak_break_seconds: Annotated[float, Field(ge=0, le=10_000)] | None = None
     turn_commands: list[CommandName] | None = None
     turn_seconds: Annotated[float, Field(ge=0, le=10_000)] | None = None
-    turn_penalty: int | None = None
-    cruise_reward: int | None = None
+    turn_penalty: FitnessPoints | None = None
+    cruise_reward: FitnessPoints | None = None
 
     def resolved(self) -> FitnessRules:
         """The rule set this section names."""
@@ -261,6 +270,15 @@ def runnable_problems(config: Config) -> list[str]:
         problems.append(f"experiment.replicates x population.robots = {replicates * robots}; "
                         f"at most {MAX_COMMAND_TABLES} robots in one run "
                         f"({CODE_COUNT // 1024} kB of command table each)")
+    rules = config.fitness.resolved()
+    per_step = sum(abs(v) for v in (rules.clear_second_reward, rules.moving_second_reward,
+                                    rules.collision_penalty, rules.streak_penalty,
+                                    rules.turn_penalty, rules.cruise_reward))
+    extreme = abs(rules.initial) + config.season_steps * per_step
+    if extreme > MATING_CALL_FITNESS:
+        problems.append(f"fitness: a season of {config.season_steps} steps could score "
+                        f"{extreme:,} in magnitude under these rules; a mating call carries "
+                        f"at most {MATING_CALL_FITNESS:,} (smaller points or a shorter season)")
     ring = observer_bytes(replicates * robots, 0, config.season.step)
     if ring > MAX_OBSERVER_BYTES:
         problems.append(f"season.step: a {config.season.step} s step makes the observer's "

@@ -14,16 +14,20 @@ the records, as the chapter's monitor PC did.
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import dataclasses
+import getpass
 import json
 import os
 import queue
 import shutil
+import signal
 import socket
 import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -51,12 +55,13 @@ from embevo.monitor.store import (
     RobotRecord,
     SeasonRecord,
     Store,
+    StoreError,
     finite_or_none,
 )
 from embevo.radio.frames import Channel, FrameError, decode
 from embevo.radio.lockstep import HEARD, HEARD_TOPIC, RemoteNode, answer_topic
 from embevo.radio.medium import SimMedium
-from embevo.radio.mqtt import TOPIC, Broker, BrokerError, connect, nodelay
+from embevo.radio.mqtt import TOPIC, Broker, BrokerError, connect, nodelay, probe
 from embevo.ramnet import CODE_COUNT
 from embevo.robot.process import (
     EVENTS,
@@ -508,19 +513,39 @@ def free_port() -> int:
         return sock.getsockname()[1]
 
 
+def die_with_parent() -> None:
+    """In a child, before it runs: SIGTERM when the process that started it dies (Linux's
+    PR_SET_PDEATHSIG), so that a killed driver leaves no robot, world, monitor or
+    mosquitto behind."""
+    with contextlib.suppress(OSError, AttributeError):
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+
+
+PR_SET_PDEATHSIG = 1
+
+
+def child_process(argv: list[str], **options) -> subprocess.Popen:
+    """A child of the driver that dies with it."""
+    return subprocess.Popen(argv, preexec_fn=die_with_parent, **options)
+
+
 @contextlib.contextmanager
 def own_broker(folder: Path):
-    """A mosquitto of this run's own on 127.0.0.1 and a free port, stopped by PID."""
+    """A mosquitto of this run's own on 127.0.0.1 and a free port, stopped by PID:
+    (broker, its process)."""
     binary = mosquitto_path()
     if binary is None:
         raise ProcessError("no --broker given and mosquitto is not installed "
                            "(apt-get install mosquitto)")
     broker = Broker("127.0.0.1", free_port())
     conf = folder / "mosquitto.conf"
+    # `user`: run as whoever started it (as root mosquitto would switch to its own user,
+    # which clears the signal it should get when the driver dies)
     conf.write_text(f"listener {broker.port} 127.0.0.1\nallow_anonymous true\n"
-                    "persistence false\nset_tcp_nodelay true\n")
-    process = subprocess.Popen([binary, "-c", str(conf)], stdout=subprocess.DEVNULL,
-                               stderr=subprocess.DEVNULL)
+                    f"persistence false\nset_tcp_nodelay true\nuser {getpass.getuser()}\n")
+    process = child_process([binary, "-c", str(conf)], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
     try:
         deadline = time.monotonic() + 10
         while True:
@@ -530,18 +555,23 @@ def own_broker(folder: Path):
             if time.monotonic() > deadline or process.poll() is not None:
                 raise ProcessError(f"mosquitto did not start on {broker.url}")
             time.sleep(0.02)
-        yield broker
+        yield broker, process
     finally:
         stop(process)
 
 
 def reachable(broker: Broker) -> None:
-    """A ProcessError unless something listens at the broker's address."""
+    """A ProcessError unless an MQTT broker answers at the broker's address: something
+    listens there, and it speaks MQTT."""
     try:
         with socket.create_connection((broker.host, broker.port), timeout=5):
             pass
     except OSError as error:
         raise ProcessError(f"no broker at {broker.url}: {error.strerror or error}") from None
+    try:
+        probe(broker)
+    except BrokerError as error:
+        raise ProcessError(str(error)) from None
 
 
 def stop(process: subprocess.Popen, grace: float = 5.0) -> None:
@@ -555,10 +585,59 @@ def stop(process: subprocess.Popen, grace: float = 5.0) -> None:
             process.wait(grace)
 
 
+@dataclass(frozen=True)
+class ProcessRun:
+    """What a process run recorded: generations asked and recorded, and how many robots
+    were alive in the last one."""
+
+    asked: int
+    recorded: int
+    alive_at_end: int
+
+    def problem(self) -> str | None:
+        """Why the run fell short, in one line; None if it did not."""
+        if self.recorded < self.asked:
+            return (f"the run recorded {self.recorded} of {self.asked} generations "
+                    f"({self.alive_at_end} robots alive in the last one)")
+        if self.alive_at_end == 0:
+            return "every robot was dead by the last generation"
+        return None
+
+
+def recorded_so_far(path: Path) -> tuple[int, float, float] | None:
+    """(generations recorded, average and best fitness of the last one) of a store being
+    written by the monitor; None before its first generation."""
+    if not path.is_file():
+        return None
+    try:
+        store = Store.open_readonly(path)
+    except StoreError:
+        return None
+    try:
+        rows = store.query("SELECT generation, avg(fitness), max(fitness) FROM robots "
+                           "WHERE role != 'dead' GROUP BY generation ORDER BY generation "
+                           "DESC LIMIT 1")
+        done = store.query("SELECT count(DISTINCT generation) FROM robots")[0][0]
+    except StoreError:
+        return None
+    finally:
+        store.close()
+    if not done:
+        return None
+    average, best = (rows[0][1], rows[0][2]) if rows else (0.0, 0.0)
+    return int(done), float(average), float(best)
+
+
 def run_processes(config: Config, out: Path, broker: Broker | None = None,
-                  lockstep: bool = True, time_scale: float = 0.25, force: bool = False) -> int:
+                  lockstep: bool = True, time_scale: float = 0.25, force: bool = False,
+                  starting: Callable[[str], None] = lambda url: None,
+                  progress: Callable[[int, float, float], None] | None = None,
+                  record: dict | None = None) -> ProcessRun:
     """Run the config's replicate 0 as processes: a monitor, a world and one process per
-    robot, on `broker` (or a mosquitto of its own). Returns the generations recorded."""
+    robot, on `broker` (or a mosquitto of its own). `starting` is told the broker once
+    everything is checked, `progress` each newly recorded generation (count, average and
+    best fitness), and `record` (provenance) goes to run.json with this session's
+    outcome. Every child dies with the driver."""
     out = Path(out)
     if config.population.controller != "network":
         raise ProcessError(f"population.controller {config.population.controller!r} is a "
@@ -572,18 +651,24 @@ def run_processes(config: Config, out: Path, broker: Broker | None = None,
         raise ProcessError("no --broker given and mosquitto is not installed "
                            "(apt-get install mosquitto)")
     lock = runfolder.claim(out, STORE_NAME, force, refusal)
+    outcome, result = "crashed", None
     try:
         runfolder.write_config(out, config, load_arena(
             config.world.arena, config.population.robots).layout.model_dump(mode="json"))
+        if record is not None:
+            record = runfolder.begin_session(out, record)
         with tempfile.TemporaryDirectory() as tmp, contextlib.ExitStack() as stack:
+            pids: dict[str, object] = {}
             if broker is None:
-                broker = stack.enter_context(own_broker(Path(tmp)))
+                broker, mosquitto = stack.enter_context(own_broker(Path(tmp)))
+                pids["mosquitto"] = mosquitto.pid
+            starting(broker.url)
             common = ["--broker", broker.url, "--config", str(out / "config.toml")]
             python = [sys.executable, "-m", "embevo"]
             children: list[subprocess.Popen] = []
             stack.callback(lambda: [stop(p) for p in children])
-            monitor = subprocess.Popen([*python, "monitor", *common, "--out", str(out),
-                                        "--time-scale", str(time_scale)])
+            monitor = child_process([*python, "monitor", *common, "--out", str(out),
+                                     "--time-scale", str(time_scale)])
             children.append(monitor)
             epoch = str(time.time())
             births = out / "robots"
@@ -591,25 +676,55 @@ def run_processes(config: Config, out: Path, broker: Broker | None = None,
             for i in range(1, config.population.robots + 1):
                 birth = births / f"{i}.json"
                 birth.write_text(json.dumps(robot_birth(config, i)))
-                children.append(subprocess.Popen(
+                children.append(child_process(
                     [sys.executable, "-m", "embevo.robot.process", "--birth", str(birth),
                      "--broker", broker.url, "--epoch", epoch, "--time-scale",
                      str(time_scale), *([] if lockstep else ["--real-time"])]))
-            world = subprocess.Popen([*python, "world", *common, "--time-scale",
-                                      str(time_scale), *([] if lockstep else ["--real-time"])])
+            world = child_process([*python, "world", *common, "--time-scale",
+                                   str(time_scale), *([] if lockstep else ["--real-time"])])
             children.append(world)
             (out / PROCESSES_NAME).write_text(json.dumps({
-                "broker": broker.url, "monitor": monitor.pid, "world": world.pid,
+                "broker": broker.url, "driver": os.getpid(), **pids, "monitor": monitor.pid,
+                "world": world.pid,
                 "robots": {str(i): p.pid for i, p in enumerate(children[1:-1], start=1)}},
                 indent=1))
-            if world.wait() != 0:
+            shown = 0
+            while world.poll() is None:
+                time.sleep(0.5)
+                now = recorded_so_far(out / STORE_NAME) if progress else None
+                if now is not None and now[0] > shown:
+                    shown = now[0]
+                    progress(*now)
+            if world.returncode != 0:
                 raise ProcessError(f"the world process ended with exit code {world.returncode}")
             if monitor.wait(120) != 0:
                 raise ProcessError(f"the monitor ended with exit code {monitor.returncode}")
-        store = Store.open_readonly(out / STORE_NAME)
-        try:
-            return store.generations_done() or len({r[1] for r in store.robot_rows()})
-        finally:
-            store.close()
+        result = recorded(out / STORE_NAME, config.experiment.generations)
+        if progress and result.recorded > shown:
+            final = recorded_so_far(out / STORE_NAME)
+            if final is not None:
+                progress(*final)
+        outcome = "finished" if result.problem() is None else "failed"
+        return result
+    except KeyboardInterrupt:
+        outcome = "interrupted"
+        raise
+    except ProcessError:
+        outcome = "failed"
+        raise
     finally:
+        if record is not None:
+            runfolder.end_session(out, record, outcome, result.recorded if result else 0)
         lock.release()
+
+
+def recorded(path: Path, asked: int) -> ProcessRun:
+    """What the monitor's store holds at the end of a process run."""
+    store = Store.open_readonly(path)
+    try:
+        done = store.query("SELECT count(DISTINCT generation) FROM robots")[0][0]
+        alive = store.query("SELECT count(*) FROM robots WHERE role != 'dead' AND "
+                            "generation = (SELECT max(generation) FROM robots)")[0][0]
+    finally:
+        store.close()
+    return ProcessRun(asked, int(done), int(alive))

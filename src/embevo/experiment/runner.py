@@ -302,6 +302,10 @@ class Run:
     def _rebuild(store: Store) -> tuple:
         """Everything a resumed run needs, from its records alone (read, never written)."""
         meta = store.meta()
+        if meta.get("processes") is True:
+            raise RunError(f"{store.path.parent} is a run of robot processes (--processes): "
+                           "its robots keep their state to themselves, so it has no "
+                           "checkpoint and cannot be resumed; run it again with --force")
         try:
             config = parse_config(meta["config"], str(store.path))
         except ConfigError as error:

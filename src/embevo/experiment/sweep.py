@@ -19,8 +19,10 @@ import contextlib
 import itertools
 import math
 import os
+import socket
 import tempfile
 import tomllib
+import urllib.parse
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -35,6 +37,7 @@ from embevo.experiment.runner import Run
 from embevo.monitor.store import STORE_NAME, Store
 from embevo.monitor.sweep_store import SWEEP_STORE_NAME, PointRecord, SweepStore
 from embevo.tomlfiles import read_toml
+from embevo.world.arena import ArenaError, load_arena
 
 SPEC_NAME = "sweep.toml"
 TASKS_PER_WORKER = 4
@@ -136,14 +139,37 @@ def load_study(path: Path) -> SweepSpec:
 
 
 def is_study(path: str) -> bool:
-    """Whether `path` names a study file (a TOML file with a `[sweep]` table)."""
+    """Whether `path` names a study file (a TOML file with a `[sweep]` table); a `.toml`
+    file that cannot be read as TOML is a SweepError saying why."""
     candidate = Path(path)
     if candidate.suffix != ".toml" or not candidate.is_file():
         return False
+    return "sweep" in read_toml(candidate, SweepError)
+
+
+MAX_GRID_POINTS = 10_000
+"""The most grid points a sweep may have (each is a config validated before anything
+runs, and a row of the sweep's store)."""
+
+
+def check_scheduler(address: str | None) -> None:
+    """A SweepError unless something listens at a tcp:// scheduler address (tried before
+    anything is written); None, a local cluster, always passes."""
+    if address is None or not address.startswith("tcp://"):
+        return
+    parsed = urllib.parse.urlsplit(address)
     try:
-        return "sweep" in read_toml(candidate, SweepError)
-    except SweepError:
-        return False
+        port = parsed.port
+    except ValueError:
+        port = None
+    if not parsed.hostname or port is None:
+        raise SweepError(f"--scheduler {address!r}: expected tcp://HOST:PORT")
+    try:
+        with socket.create_connection((parsed.hostname, port), timeout=5):
+            pass
+    except OSError as error:
+        raise SweepError(f"no Dask scheduler at {address}: "
+                         f"{error.strerror or error}") from None
 
 
 def parse_value(text: str) -> object:
@@ -204,6 +230,11 @@ def grid_points(spec: SweepSpec) -> list[GridPoint]:
     if len(set(paths)) != len(paths):
         raise SweepError(f"a grid path is given twice: {', '.join(paths)}")
     variants = spec.variants or (("", (), ()),)
+    count = len(spec.presets) * len(variants) * math.prod(len(v) for _, v in spec.grid)
+    if count > MAX_GRID_POINTS:
+        raise SweepError(f"the grid has {count:,} points (presets x variants x the product "
+                         f"of its values); a sweep may have at most {MAX_GRID_POINTS:,}")
+    arenas: set[tuple[str, int]] = set()
     for preset in spec.presets:
         base = load_config(preset).model_dump(mode="json")
         name = Path(preset).stem if preset.endswith(".toml") else preset
@@ -222,6 +253,13 @@ def grid_points(spec: SweepSpec) -> list[GridPoint]:
                 label = " ".join([name, *([f"[{variant}]"] if variant else []),
                                   *(f"{k}={v}" for k, v in grid)])
                 config = parse_config(data, label)
+                arena = (config.world.arena, config.population.robots)
+                if arena not in arenas:
+                    try:
+                        load_arena(*arena)
+                    except ArenaError as error:
+                        raise SweepError(f"{label}: {error}") from None
+                    arenas.add(arena)
                 points.append(GridPoint(len(points), preset, (*settings, *grid), config,
                                         label))
     return points
@@ -366,15 +404,18 @@ class Sweep:
         if lock is None:
             raise SweepError(f"{out} holds no sweep (not a folder)")
         try:
-            store = SweepStore.open(out / SWEEP_STORE_NAME)
-            try:
-                spec = study_from_data(store.meta()["spec"], str(store.path))
+            reader = SweepStore.open_readonly(out / SWEEP_STORE_NAME)
+            try:  # rebuilt from a reader: a sweep that cannot be resumed is left untouched
+                spec = study_from_data(reader.meta()["spec"], str(reader.path))
                 points = [GridPoint(p.point, p.preset, tuple(p.overrides.items()),
-                                    parse_config(p.config, f"{store.path} point {p.point}"),
-                                    p.label) for p in store.points()]
-            except (KeyError, ConfigError) as error:
-                store.close()
-                raise SweepError(f"{store.path}: its sweep cannot be rebuilt ({error})") from None
+                                    parse_config(p.config, f"{reader.path} point {p.point}"),
+                                    p.label) for p in reader.points()]
+                reader.check_whole()
+            except (KeyError, TypeError, ConfigError) as error:
+                raise SweepError(f"{reader.path}: its sweep cannot be rebuilt ({error})") from None
+            finally:
+                reader.close()
+            store = SweepStore.open(out / SWEEP_STORE_NAME)
         except BaseException:
             lock.release()
             raise

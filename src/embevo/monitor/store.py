@@ -276,6 +276,15 @@ class Records:
         with self._guard("read its records"):
             return self._db.execute(sql, args).fetchall()
 
+    def check_whole(self) -> None:
+        """A StoreError unless SQLite finds every page of the file sound (`quick_check`):
+        a reader that will serve the records for a long time checks them once first."""
+        with self._guard("check it"):
+            verdict = self._db.execute("PRAGMA quick_check(1)").fetchone()[0]
+        if verdict != "ok":
+            raise StoreError(f"{self.path}: damaged records ({' '.join(verdict.split())}); "
+                             "it is left as it is")
+
     def note(self, key: str, value: object) -> None:
         """Set one meta entry (a process run's link counts, written when it ends)."""
         with self._guard("write its meta"), self._db:

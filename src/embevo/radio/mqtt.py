@@ -52,14 +52,18 @@ class Broker:
     @classmethod
     def parse(cls, url: str) -> Broker:
         """`mqtt://HOST:PORT` (or `HOST:PORT`) as a Broker; anything else is a BrokerError."""
-        parsed = urllib.parse.urlsplit(url if "://" in url else f"mqtt://{url}")
+        expected = f"broker {url!r}: expected mqtt://HOST:PORT (port 1..65535)"
         try:
+            parsed = urllib.parse.urlsplit(url if "://" in url else f"mqtt://{url}")
             port = 1883 if parsed.port is None else parsed.port
         except ValueError:
-            port = -1
+            raise BrokerError(expected) from None
+        if parsed.username is not None or parsed.password is not None:
+            raise BrokerError(f"broker {url!r}: a user name or password in the address is not "
+                              "supported (embevo talks to a broker without credentials)")
         if parsed.scheme != "mqtt" or not parsed.hostname or not 0 < port < 65536 \
-                or parsed.path not in ("", "/"):
-            raise BrokerError(f"broker {url!r}: expected mqtt://HOST:PORT (port 1..65535)")
+                or parsed.path not in ("", "/") or parsed.query or parsed.fragment:
+            raise BrokerError(expected)
         return cls(parsed.hostname, port)
 
     @property
@@ -230,6 +234,24 @@ def connect(client, broker: Broker) -> None:
     except OSError as error:
         raise BrokerError(f"no broker at {broker.url}: {error.strerror or error}") from None
     client.loop_start()
+
+
+def probe(broker: Broker, timeout: float = 5.0) -> None:
+    """A BrokerError, one line, unless an MQTT broker at `broker` accepts a connection
+    within `timeout` seconds (a listener that never speaks MQTT included)."""
+    import paho.mqtt.client as mqtt
+
+    answered = threading.Event()
+    client = mqtt.Client(mqtt.CallbackAPIVersion.VERSION2, protocol=mqtt.MQTTv5)
+    client.on_connect = lambda c, u, f, reason, p: (not reason.is_failure) and answered.set()
+    try:
+        client.connect_async(broker.host, broker.port, keepalive=10)
+        client.loop_start()
+        if not answered.wait(timeout):
+            raise BrokerError(f"no MQTT broker answered at {broker.url} within {timeout:g} s")
+    finally:
+        client.disconnect()
+        client.loop_stop()
 
 
 def drive(node: Node, radio: MqttRadio, until: Callable[[], bool], deadline: float) -> float:

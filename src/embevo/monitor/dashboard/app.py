@@ -11,12 +11,13 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 
 from starlette.applications import Starlette
 from starlette.datastructures import MutableHeaders
 from starlette.middleware import Middleware
+from starlette.middleware.trustedhost import TrustedHostMiddleware
 from starlette.requests import Request
 from starlette.responses import FileResponse, JSONResponse, Response
 from starlette.routing import Mount, Route, WebSocketRoute
@@ -61,14 +62,23 @@ def store_opener(folder: Path) -> Callable[[], Records]:
     opener = (lambda: Store.open_readonly(folder / STORE_NAME)) if kind == "run" else (
         lambda: SweepStore.open_readonly(folder / SWEEP_STORE_NAME))
     try:
-        opener().close()
+        store = opener()
+        try:
+            store.check_whole()
+        finally:
+            store.close()
     except StoreError as error:
         raise DashboardError(str(error)) from None
     return opener
 
 
-def create_app(folder: Path) -> Starlette:
-    """The app for the run or sweep in `folder` (a `DashboardError` if it holds neither)."""
+LOOPBACK_NAMES = ("127.0.0.1", "localhost", "::1", "[::1]")
+
+
+def create_app(folder: Path, hosts: Sequence[str] = LOOPBACK_NAMES) -> Starlette:
+    """The app for the run or sweep in `folder` (a `DashboardError` if it holds neither),
+    answering only requests addressed to one of `hosts` (the Host header): a page of
+    another site that points its own name at this address (DNS rebinding) gets 400."""
     folder = Path(folder)
     open_store = store_opener(folder)
     kind = folder_kind(folder)
@@ -112,23 +122,26 @@ def create_app(folder: Path) -> Starlette:
     async def live(socket: WebSocket) -> None:
         await socket.accept()
         try:
-            replicate = int(socket.query_params.get("replicate", 0))
-            sent = int(socket.query_params.get("after", 0))
+            replicate = whole("replicate", socket.query_params.get("replicate", "0"))
+            sent = whole("after", socket.query_params.get("after", "0"))
         except ValueError:
             await socket.close(code=1003)
             return
+        closed = asyncio.ensure_future(until_closed(socket))
         try:
-            while True:
+            while not closed.done():
                 try:
                     page = await asyncio.to_thread(within, news, replicate, sent)
                 except StoreError:
                     page = None  # the writer is switching journal modes as it closes
-                if page is not None:
+                if page is not None and not closed.done():
                     await socket.send_json(page)
                     sent = page["stop"]
-                await asyncio.sleep(POLL_SECONDS)
+                await asyncio.wait([closed], timeout=POLL_SECONDS)
         except (WebSocketDisconnect, OSError, RuntimeError, views.NotFound):
             return  # the page went away (or the server is stopping): nothing to keep
+        finally:
+            closed.cancel()
 
     if kind == "run":
         api = [Route("/api/summary", answer(views.run_summary)),
@@ -141,7 +154,8 @@ def create_app(folder: Path) -> Starlette:
         api = [Route("/api/summary", answer(views.sweep_summary))]
     app = Starlette(routes=[Route("/", page), *api,
                             Mount("/static", StaticFiles(directory=STATIC), name="static")],
-                    middleware=[Middleware(SecurityHeaders)])
+                    middleware=[Middleware(SecurityHeaders),
+                                Middleware(TrustedHostMiddleware, allowed_hosts=list(hosts))])
     app.state.open_store, app.state.folder = open_store, folder
     return app
 
@@ -169,6 +183,14 @@ def _generations(store: Store, replicate: int, start: int, stop: int) -> dict:
     return views.generations(store, replicate, start, None if stop < 0 else stop)
 
 
+async def until_closed(socket: WebSocket) -> None:
+    """Returns when the socket closes: the page went away, or the server is stopping (it
+    closes every socket then; a page never sends anything on it)."""
+    with contextlib.suppress(WebSocketDisconnect, RuntimeError):
+        while (await socket.receive())["type"] != "websocket.disconnect":
+            pass
+
+
 DEFAULTS = {"replicate": 0, "start": 0, "stop": -1}
 
 
@@ -179,10 +201,22 @@ def integer(request: Request, name: str) -> int:
         if name in DEFAULTS:
             return DEFAULTS[name]
         raise ValueError(f"{name} is missing (a whole number)")
+    return whole(name, raw)
+
+
+MAX_QUERY = 2**31 - 1
+"""The largest number a query may hold: more than any run has replicates, generations or
+robots, and well inside what SQLite's integers carry."""
+
+
+def whole(name: str, raw: str) -> int:
+    """A query value as a whole number within -1..MAX_QUERY (-1 only for `stop`); a
+    ValueError naming the parameter and the allowed values otherwise."""
     try:
         value = int(raw)
     except ValueError:
-        raise ValueError(f"{name} must be a whole number, got {raw!r}") from None
-    if value < 0 and name != "stop":
-        raise ValueError(f"{name} must be 0 or more, got {value}")
+        raise ValueError(f"{name} must be a whole number, got {raw[:40]!r}") from None
+    low = -1 if name == "stop" else 0
+    if not low <= value <= MAX_QUERY:
+        raise ValueError(f"{name} must be within {low}..{MAX_QUERY}, got {raw[:40]}")
     return value

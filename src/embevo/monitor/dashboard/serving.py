@@ -7,6 +7,7 @@ and a port of 0 gets a free one whose number is then known. Loopback unless told
 
 from __future__ import annotations
 
+import contextlib
 import socket
 import threading
 from pathlib import Path
@@ -14,7 +15,25 @@ from pathlib import Path
 import uvicorn
 
 from embevo.monitor.dashboard import HOST, PORT
-from embevo.monitor.dashboard.app import create_app
+from embevo.monitor.dashboard.app import LOOPBACK_NAMES, create_app
+
+SHUTDOWN_GRACE = 1.0
+"""Seconds a stopping server gives open pages and live sockets before it closes them:
+the first Ctrl-C stops it promptly."""
+WILDCARDS = ("0.0.0.0", "::", "")
+
+
+def host_names(host: str) -> tuple[str, ...]:
+    """The names a request may address the server by: loopback's, `host` itself, and on
+    a wildcard address this machine's own names and addresses."""
+    names = {*LOOPBACK_NAMES, host, f"[{host}]" if ":" in host else host}
+    if host in WILDCARDS:
+        machine = {socket.gethostname(), socket.getfqdn()}
+        names |= machine
+        for name in machine:
+            with contextlib.suppress(OSError):
+                names |= {info[4][0] for info in socket.getaddrinfo(name, None)}
+    return tuple(sorted(n for n in names if n))
 
 
 class ServeError(OSError):
@@ -38,12 +57,13 @@ class Dashboard:
     """A dashboard app with its socket and its uvicorn server, not yet started."""
 
     def __init__(self, folder: Path, host: str = HOST, port: int = PORT) -> None:
-        self.app = create_app(Path(folder))
+        self.app = create_app(Path(folder), host_names(host))
         self.socket = bind(host, port)
         self.host = host
         self.port = self.socket.getsockname()[1]
         config = uvicorn.Config(self.app, log_level="warning", lifespan="off",
-                                ws_ping_interval=None)
+                                ws_ping_interval=None,
+                                timeout_graceful_shutdown=SHUTDOWN_GRACE)
         self.server = uvicorn.Server(config)
         self._thread: threading.Thread | None = None
 
