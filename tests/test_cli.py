@@ -21,6 +21,34 @@ def test_every_command_has_help(command):
     assert result.exit_code == 0 and "Usage" in result.output
 
 
+@pytest.mark.parametrize("command", COMMANDS)
+def test_help_keeps_every_default_and_bracket_the_source_wrote(command):
+    """Help text is printed as written: no bracketed text eaten as markup (which left
+    "Output folder ." and "( and )"), no "<bool>" metavar on a flag."""
+    text = " ".join(CliRunner().invoke(app, [command, "--help"], terminal_width=100)
+                    .output.split())
+    assert " . " not in text and not text.endswith(" .") and "( " not in text
+    assert " )" not in text
+    assert "<bool>" not in text
+
+
+def test_run_and_sweep_help_name_their_defaults():
+    run = " ".join(CliRunner().invoke(app, ["run", "--help"], terminal_width=100)
+                   .output.split())
+    assert "Output folder [default: results/NAME]" in run
+    assert run.count("[default: the experiment's]") == 3
+    sweep = " ".join(CliRunner().invoke(app, ["sweep", "--help"], terminal_width=100)
+                     .output.split())
+    assert "[default: one per core]" in sweep and "[default: results/NAME]" in sweep
+
+
+def test_arenas_counts_in_words():
+    lines = dict(line.split(None, 1) for line in
+                 CliRunner().invoke(app, ["arenas"]).output.strip().splitlines())
+    assert lines["simple"].endswith("1 wall, 1 box, 1 cylinder")
+    assert lines["complex"].endswith("5 walls, 3 boxes, 4 cylinders")
+
+
 def test_experiments_lists_every_preset_one_line_each():
     result = CliRunner().invoke(app, ["experiments"])
     lines = result.output.strip().splitlines()

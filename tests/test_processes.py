@@ -250,7 +250,8 @@ def test_bad_robot_and_process_options_are_one_line(tmp_path):
     assert done.returncode == 2 and "Traceback" not in done.stderr and "birth.json" in done.stderr
 
 
-SHORT_TOML = 'extends = "exp3"\n[experiment]\ngenerations = {generations}\n[season]\nseconds = 5.0\n'
+SHORT_TOML = ('extends = "exp3"\n[experiment]\ngenerations = {generations}\n'
+              '[season]\nseconds = 5.0\n')
 
 
 def alive(pid: int) -> bool:

@@ -307,3 +307,47 @@ def test_a_run_recorded_before_the_exploration_measures_is_read_and_resumed(tmp_
     assert [r[-1] for r in mine[2]] == [None, None] + [r[-1] for r in theirs[2][2:]]
     assert [r[:-1] for r in mine[2]] == [r[:-1] for r in theirs[2]]
     assert mine[1] == theirs[1] and mine[3] == theirs[3]
+
+
+def test_an_output_folder_deleted_mid_run_is_said_and_not_made_again(tmp_path):
+    """`rm -rf OUT` while the run goes: the run stops at its next record saying its records
+    are lost (exit 2), never prints `records: ...` for a file that is gone, and does not
+    make the folder again."""
+    import shutil
+
+    config = config_file(tmp_path, generations=40)
+    out = tmp_path / "out"
+    process = run_in_background(config, out, until=2, stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True)
+    try:
+        assert process.poll() is None
+        shutil.rmtree(out)
+        stdout, stderr = process.communicate(timeout=300)
+    finally:
+        if process.poll() is None:
+            process.kill()
+    assert process.returncode == 2, stderr
+    assert "was deleted while the run was writing it" in stderr
+    assert "records:" not in stdout and "Traceback" not in stderr
+    assert not out.exists()
+
+
+def test_records_digest_of_a_run_folder_equals_that_of_the_same_run_made_by_it(tmp_path):
+    """studies/records_digest.py takes a run folder too (it once ended in a traceback):
+    the digest of a folder written by `embevo run` equals the digest of the same config
+    run by the script, and a folder with no run is one line."""
+    script = Path(__file__).parent.parent / "studies" / "records_digest.py"
+    config = config_file(tmp_path, generations=2)
+    out = tmp_path / "out"
+    assert embevo("run", config, "--out", out).code == 0
+
+    def digest(*argv) -> subprocess.CompletedProcess:
+        return subprocess.run([sys.executable, str(script), *map(str, argv)],
+                              capture_output=True, text=True, timeout=600)
+
+    of_folder, of_run = digest(out), digest(config, "--generations", "2")
+    assert of_folder.returncode == 0 and of_run.returncode == 0, of_folder.stderr
+    assert of_folder.stdout == of_run.stdout and "robots" in of_folder.stdout
+    empty = digest(tmp_path / "nothing-here")
+    assert empty.returncode != 0 and len(empty.stderr.strip().splitlines()) == 1
+    assert "Traceback" not in empty.stderr

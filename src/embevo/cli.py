@@ -42,7 +42,7 @@ from embevo.experiment.config import (
 from embevo.experiment.runner import Run, RunError
 from embevo.monitor.dashboard import HOST as DASHBOARD_HOST
 from embevo.monitor.dashboard import PORT as DASHBOARD_PORT
-from embevo.monitor.store import STORE_NAME, Store, StoreError
+from embevo.monitor.store import STORE_NAME, Store, StoreError, StoreGone
 from embevo.world.arena import ArenaError, arena_files, load_arena
 
 try:
@@ -55,6 +55,7 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    rich_markup_mode=None,
 )
 console = Console(stderr=True)
 USER_ERRORS = (ConfigError, ArenaError, RunError, StoreError, CheckpointError,
@@ -150,6 +151,9 @@ def carry_out(run: Run) -> None:
         log(f"interrupted: the records keep all {run.generation} finished generations; "
             f"continue with `embevo resume {out}`")
         raise typer.Exit(130) from None
+    except StoreGone as error:
+        run.close("failed")
+        fail(str(error))
     except StoreError as error:
         run.close("failed")
         fail(f"{error}; the {run.generation} finished generations are kept: free space or "
@@ -157,6 +161,11 @@ def carry_out(run: Run) -> None:
     except BaseException:
         run.close("crashed")
         raise
+    try:
+        run.store.check_still_there()
+    except StoreGone as error:
+        run.close("failed")
+        fail(str(error))
     try:
         figures = draw_figures(run.store, out / "figures")
     except (OSError, StoreError) as error:
@@ -216,9 +225,12 @@ def draw_figures(store: Store, folder: Path) -> list[Path]:
 def run(
     experiment: Annotated[str, typer.Argument(help="A preset name (see `embevo experiments`) "
                                               "or the path of a TOML config.")],
-    generations: Annotated[int | None, typer.Option(help="Generations to run.")] = None,
-    replicates: Annotated[int | None, typer.Option(help="Independent populations.")] = None,
-    seed: Annotated[int | None, typer.Option(help="Experiment seed.")] = None,
+    generations: Annotated[int | None, typer.Option(
+        help="Generations to run [default: the experiment's].")] = None,
+    replicates: Annotated[int | None, typer.Option(
+        help="Independent populations [default: the experiment's].")] = None,
+    seed: Annotated[int | None, typer.Option(
+        help="Experiment seed [default: the experiment's].")] = None,
     out: Annotated[str | None, typer.Option(help="Output folder [default: results/NAME].")]
     = None,
     force: Annotated[bool, typer.Option(help="Overwrite a run already in the folder.")] = False,
@@ -283,15 +295,18 @@ def run(
 def sweep(
     experiment: Annotated[str | None, typer.Argument(
         help="A preset, a config file, or a study file ([sweep] and [grid]).")] = None,
-    replicates: Annotated[int | None, typer.Option(help="Replicates of every grid point.")]
+    replicates: Annotated[int | None, typer.Option(
+        help="Replicates of every grid point [default: the study file's].")]
     = None,
     grid: Annotated[list[str] | None, typer.Option(
         help="PATH=V1,V2: a config field and its values; several make a product.")] = None,
     preset: Annotated[list[str] | None, typer.Option(
         help="Another preset or config to sweep over (repeatable).")] = None,
-    generations: Annotated[int | None, typer.Option(help="Generations of every point.")]
+    generations: Annotated[int | None, typer.Option(
+        help="Generations of every point [default: the study's or each preset's].")]
     = None,
-    seed: Annotated[int | None, typer.Option(help="Experiment seed of every point.")] = None,
+    seed: Annotated[int | None, typer.Option(
+        help="Experiment seed of every point [default: the study's or each preset's].")] = None,
     scheduler: Annotated[str | None, typer.Option(
         help="An existing Dask scheduler (tcp://HOST:PORT); nothing is started.")] = None,
     workers: Annotated[int | None, typer.Option(
@@ -460,6 +475,12 @@ def run_as_processes(config: Config, target: Path, broker: str | None, time_scal
     if (problem := result.problem()) is not None:
         log(f"error: {problem}; the records keep what was recorded")
         raise typer.Exit(1)
+
+
+def counted(n: int, thing: str) -> str:
+    """'1 box', '3 boxes', '0 walls'."""
+    plural = thing + ("es" if thing.endswith(("s", "x")) else "s")
+    return f"{n} {thing if n == 1 else plural}"
 
 
 def process_config(path: Path) -> Config:
@@ -845,8 +866,9 @@ def arenas() -> None:
             typer.echo(f"{name:12s} (broken: {error})")
             continue
         layout = arena.layout
-        typer.echo(f"{name:12s} {arena.width:g} x {arena.height:g} m, {len(layout.walls)} walls, "
-                   f"{len(layout.boxes)} boxes, {len(layout.cylinders)} cylinders")
+        parts = [counted(len(layout.walls), "wall"), counted(len(layout.boxes), "box"),
+                 counted(len(layout.cylinders), "cylinder")]
+        typer.echo(f"{name:12s} {arena.width:g} x {arena.height:g} m, {', '.join(parts)}")
 
 
 @app.command()

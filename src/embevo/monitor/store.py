@@ -75,6 +75,11 @@ class StoreError(RuntimeError):
     """A store that cannot be read or written; the message is one line."""
 
 
+class StoreGone(StoreError):
+    """The store's file was deleted (or replaced) while it was being written: what was
+    written is lost with it."""
+
+
 def fields_of(record: object) -> tuple:
     """A record's fields in order, as they are (`dataclasses.astuple` deep-copies every
     value, which costs more than writing the row)."""
@@ -232,6 +237,11 @@ class Records:
 
     def __init__(self, path: Path, db: sqlite3.Connection, readonly: bool) -> None:
         self.path, self._db, self.readonly = Path(path), db, readonly
+        try:
+            found = self.path.stat()
+            self._identity: tuple[int, int] | None = (found.st_dev, found.st_ino)
+        except OSError:
+            self._identity = None
         self._known_columns: dict[str, set[str]] = {}
 
     @contextlib.contextmanager
@@ -275,6 +285,17 @@ class Records:
         """Rows of a read query, with damage reported as a `StoreError`."""
         with self._guard("read its records"):
             return self._db.execute(sql, args).fetchall()
+
+    def check_still_there(self) -> None:
+        """A StoreGone if the file this store writes is no longer at its path (deleted,
+        its folder with it, or replaced by another file)."""
+        try:
+            there = self.path.stat()
+        except OSError:
+            there = None
+        if there is None or (there.st_dev, there.st_ino) != self._identity:
+            raise StoreGone(f"{self.path} was deleted while the run was writing it: its "
+                            "records are lost")
 
     def check_whole(self) -> None:
         """A StoreError unless SQLite finds every page of the file sound (`quick_check`):
@@ -386,6 +407,7 @@ class Store(Records):
         checkpoint: bytes,
     ) -> None:
         """Everything about `generation`, and the state to resume after it, atomically."""
+        self.check_still_there()
         with self._guard(f"write generation {generation + 1}"), self._db:
             self._db.executemany(f"INSERT INTO robots VALUES ({','.join('?' * ROBOT_COLUMNS)})",
                                  (r.row() for r in robots))
