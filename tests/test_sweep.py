@@ -356,6 +356,22 @@ def test_report_compares_and_export_equals_the_records(tmp_path):
     assert [row["experiment"] for row in totals] == [
         "tiny evolution.mutation_rate=0.01", "tiny evolution.mutation_rate=0.05"]
     assert {row["experiment"] for row in checkpoints} == {row["experiment"] for row in totals}
+    terminal = embevo("report", out)
+    assert terminal.code == 0, terminal.err
+    lines = terminal.out.splitlines()
+    assert max(map(len, lines)) <= 100 and "…" not in terminal.out
+    words = " ".join(terminal.out.split())
+    for row in totals:
+        assert f"{row['experiment']}: 3 replicate(s)" in words
+    assert "gen 1" in terminal.out and "gen 3" in terminal.out  # the last always shown
+    as_csv = embevo("report", out, "--csv")
+    assert as_csv.code == 0, as_csv.err
+    parsed = list(csv.DictReader(as_csv.out.splitlines()))
+    assert [(r["experiment"], r["generation"]) for r in parsed] == [
+        (row["experiment"], row["gen"]) for row in checkpoints]
+    for mine, theirs in zip(parsed, checkpoints, strict=True):
+        assert f"{float(mine['average_median']):.0f}" == theirs["average"].split()[0]
+        assert mine["navigating"] == theirs["navigating"].split("/")[0]
     compared = embevo("report", out, "--compare", "0", "1", "--markdown")
     assert compared.code == 0, compared.err
     assert "final average" in compared.out and "Mann-Whitney p" in compared.out
@@ -366,6 +382,8 @@ def test_report_compares_and_export_equals_the_records(tmp_path):
         rows = list(csv.DictReader(handle))
     robots = sweep_records(out)["robots"]
     assert len(rows) == 2 * 3 * 3
+    assert {(row["preset"], row["evolution.mutation_rate"]) for row in rows} == {
+        (str(path), "0.01"), (str(path), "0.05")}
     for row in rows:
         mine = [r for r in robots if (r[0], r[1], r[2]) == (int(row["point"]),
                 int(row["replicate"]), int(row["generation"]) - 1)]

@@ -27,6 +27,7 @@ from rich.progress import (
     TimeRemainingColumn,
 )
 from rich.table import Table
+from rich.text import Text
 
 from embevo import __version__
 from embevo._numba_cache import season_compiled
@@ -663,11 +664,12 @@ def animate(
     typer.echo(str(path))
 
 
-def _fmt(stat: tuple[float, float, float] | None, digits: int = 0, scale: float = 1.0) -> str:
+def _fmt(stat: tuple[float, float, float] | None, digits: int = 0, scale: float = 1.0,
+         sep: str = " ") -> str:
     if stat is None or stat[0] != stat[0]:
         return "-"
     median, q1, q3 = (x * scale for x in stat)
-    return f"{median:.{digits}f} [{q1:.{digits}f}, {q3:.{digits}f}]"
+    return f"{median:.{digits}f}{sep}[{q1:.{digits}f}, {q3:.{digits}f}]"
 
 
 @contextmanager
@@ -707,6 +709,37 @@ def _pick(found: list[tuple[str, object]], outs: Sequence[Path], which: str):
          + ", ".join(f"{i}: {name}" for i, (name, _) in enumerate(found)))
 
 
+MEASURES = ("average", "best", "navigating", "joint %", "coverage %", "loops %", "m/min",
+            "coll/min", "FF %")
+"""The report's measures at each shown generation, in order."""
+
+
+STATS = (("average", 1), ("best", 1), ("joint_coverage", 100), ("coverage", 100),
+         ("loop_share", 100), ("metres_per_minute", 1), ("collisions_per_minute", 1),
+         ("ff_share", 100))
+CSV_MEASURES = ("navigating", *(f"{name}{'_percent' if scale == 100 else ''}_{part}"
+                                for name, scale in STATS for part in ("median", "q1", "q3")))
+
+
+def checkpoint_numbers(c) -> list[object]:
+    """One shown generation's measures as numbers (median, q1, q3 each; percentages for
+    shares), for CSV."""
+    numbers: list[object] = [c.navigating]
+    for name, scale in STATS:
+        stat = getattr(c, name)
+        numbers += ["", "", ""] if stat is None or stat[0] != stat[0] else [
+            round(x * scale, 6) for x in stat]
+    return numbers
+
+
+def checkpoint_cells(c, replicates: int, sep: str = " ") -> list[str]:
+    """One shown generation's measures, median and [IQR] joined by `sep`."""
+    return [_fmt(c.average, sep=sep), _fmt(c.best, sep=sep), f"{c.navigating}/{replicates}",
+            _fmt(c.joint_coverage, 0, 100, sep), _fmt(c.coverage, 1, 100, sep),
+            _fmt(c.loop_share, 0, 100, sep), _fmt(c.metres_per_minute, 1, sep=sep),
+            _fmt(c.collisions_per_minute, 1, sep=sep), _fmt(c.ff_share, 0, 100, sep)]
+
+
 @app.command()
 def report(
     outs: Annotated[list[Path], typer.Argument(help="Run or sweep folders.")],
@@ -714,49 +747,90 @@ def report(
         help="Population average to reach [default: each run's goal, the chapter's 4500 "
              "for its rules].")] = None,
     markdown: Annotated[bool, typer.Option(help="Print Markdown tables.")] = False,
+    csv: Annotated[bool, typer.Option(
+        "--csv", help="Print the tables as CSV (one row per experiment and generation).")]
+    = False,
     compare: Annotated[tuple[str, str] | None, typer.Option(
         help="Compare two grid points (index or label) or run folders.")] = None,
 ) -> None:
     """Statistics over each experiment's replicates (run folders, or every grid point of a
-    sweep folder). First, at generations 1, 30, 60, 120 and the last: median [IQR] of the
-    population average and the best robot next to what the robots did and what an
-    observer sees: in how many replicates the population navigates, the joint coverage,
-    the median robot's coverage and loop share, metres and collisions a minute, and the
-    share of time under FF. Then the first generation whose average reaches the
-    threshold and the drops of the best robot by more than 100. Dead robots do not count.
-    With --compare A B: per measure, the difference of medians, its 95 % bootstrap
-    interval and a Mann-Whitney p-value."""
+    sweep folder). First, at generations 1, 30, 60, 120 (those the run has) and always the
+    last: median [IQR] of the population average and the best robot next to what the
+    robots did and what an observer sees: in how many replicates the population navigates,
+    the joint coverage, the median robot's coverage and loop share, metres and collisions
+    a minute, and the share of time under FF. Then the first generation whose average
+    reaches the threshold and the drops of the best robot by more than 100. Dead robots do
+    not count. In a terminal each experiment is a table of its own, generations across;
+    --markdown and --csv give one row per experiment and generation. With --compare A B:
+    per measure, the difference of medians, its 95 % bootstrap interval and a
+    Mann-Whitney p-value."""
     from embevo.monitor.stats import goal_of, summarise
 
+    if markdown and csv:
+        fail("give --markdown or --csv, not both")
     with subjects(outs) as found:
         if compare is not None:
             _compare(found, outs, compare, threshold, markdown)
             return
-        rows, totals = [], []
+        summaries, goals = [], []
         for name, records in found:
             goal = threshold if threshold is not None else goal_of(records.config_data())
             try:
-                s = summarise(name, records, goal)
+                summaries.append(summarise(name, records, goal))
             except ValueError as error:
                 fail(str(error))
-            for c in s.checkpoints:
-                rows.append([s.name, str(s.replicates), str(c.generation), _fmt(c.average),
-                             _fmt(c.best), f"{c.navigating}/{s.replicates}",
-                             _fmt(c.joint_coverage, 0, 100), _fmt(c.coverage, 1, 100),
-                             _fmt(c.loop_share, 0, 100), _fmt(c.metres_per_minute, 1),
-                             _fmt(c.collisions_per_minute, 1), _fmt(c.ff_share, 0, 100)])
-            first, hits = s.first_reach
-            totals.append([s.name, str(s.replicates), str(s.generations), f"{goal:.0f}",
-                           f"{first:.0f} ({hits}/{s.replicates})" if first
-                           else f"never (0/{s.replicates})", _fmt(s.drops),
-                           f"{s.drops_per_100:.1f}"])
-    print_table(["experiment", "reps", "gen", "average", "best", "navigating", "joint %",
-                 "coverage %", "loops %", "m/min", "coll/min", "FF %"], rows, markdown,
-                "median [IQR] over replicates: fitness, and what the robots did")
+            goals.append(goal)
+    totals = []
+    for s, goal in zip(summaries, goals, strict=True):
+        first, hits = s.first_reach
+        totals.append([s.name, str(s.replicates), str(s.generations), f"{goal:.0f}",
+                       f"{first:.0f} ({hits}/{s.replicates})" if first
+                       else f"never (0/{s.replicates})", _fmt(s.drops),
+                       f"{s.drops_per_100:.1f}"])
+    total_headers = ["experiment", "reps", "gens", "goal", "first avg>=goal",
+                     "best drops>100", "drops/100 gen"]
+    if csv:  # one table: each shown generation, with its experiment's totals repeated
+        print_csv(["experiment", "replicates", "generations", "goal", "first_reach",
+                   "reached", "best_drops_median", "best_drops_q1", "best_drops_q3",
+                   "drops_per_100", "generation", *CSV_MEASURES],
+                  [[s.name, s.replicates, s.generations, goal, s.first_reach[0] or "",
+                    s.first_reach[1], *s.drops, round(s.drops_per_100, 6), c.generation,
+                    *checkpoint_numbers(c)]
+                   for s, goal in zip(summaries, goals, strict=True) for c in s.checkpoints])
+        return
     if markdown:
+        rows = [[s.name, str(s.replicates), str(c.generation),
+                 *checkpoint_cells(c, s.replicates)] for s in summaries for c in s.checkpoints]
+        print_table(["experiment", "reps", "gen", *MEASURES], rows, True, "")
         typer.echo("")
-    print_table(["experiment", "reps", "gens", "goal", "first avg>=goal", "best drops>100",
-                 "drops/100 gen"], totals, markdown, "reaching the goal; instability")
+        print_table(total_headers, totals, True, "")
+        return
+    out = Console(width=None if sys.stdout.isatty() else 100)
+    for s in summaries:
+        out.print(Text(f"{s.name}: {s.replicates} replicate(s), median [IQR]", style="bold"))
+        table = Table("measure", *(f"gen {c.generation}" for c in s.checkpoints))
+        cells = [checkpoint_cells(c, s.replicates, "\n") for c in s.checkpoints]
+        for i, measure in enumerate(MEASURES):
+            table.add_row(measure, *(Text(column[i]) for column in cells))
+        out.print(table)
+    out.print(Text("reaching the goal; instability", style="bold"))
+    table = Table(*total_headers)
+    for cells in totals:
+        table.add_row(*map(Text, cells))
+    for column in table.columns:
+        column.overflow = "fold"
+    out.print(table)
+
+
+def print_csv(headers: list[str], rows: list[list[object]]) -> None:
+    import csv as csv_module
+    import io
+
+    text = io.StringIO()
+    writer = csv_module.writer(text, lineterminator="\n")
+    writer.writerow(headers)
+    writer.writerows(rows)
+    typer.echo(text.getvalue(), nl=False)
 
 
 def print_table(headers: list[str], rows: list[list[str]], markdown: bool, title: str) -> None:
@@ -768,8 +842,10 @@ def print_table(headers: list[str], rows: list[list[str]], markdown: bool, title
         return
     table = Table(*headers, title=title)
     for cells in rows:
-        table.add_row(*cells)
-    Console(width=None if sys.stdout.isatty() else 220).print(table)
+        table.add_row(*map(Text, cells))
+    for column in table.columns:
+        column.overflow = "fold"
+    Console(width=None if sys.stdout.isatty() else 100).print(table)
 
 
 def _compare(found, outs, pair: tuple[str, str], threshold: float | None,
@@ -815,7 +891,7 @@ def export(
     std, min, max, best; mean distance and collisions per live robot) as CSV or Parquet.
     The logbook in the first folder is written anew each time; a --to file that exists is
     kept unless --force."""
-    from embevo.monitor.logbook import logbook_rows, write_logbook
+    from embevo.monitor.logbook import grid_columns, logbook_rows, write_logbook
 
     if format not in ("csv", "parquet"):
         fail(f"--format must be csv or parquet, got {format!r}")
@@ -823,12 +899,17 @@ def export(
         fail(f"{to} exists; use --force to overwrite it")
     target = to or outs[0] / f"logbook.{format}"
     with subjects(outs) as found:
-        rows = []
+        rows, settings = [], []
         for name, records in found:
             point = getattr(records, "point", None)
-            rows += list(logbook_rows(records, point, name))
+            setting = records.setting() if point is not None else ("", {})
+            found_rows = list(logbook_rows(records, point, name))
+            rows += found_rows
+            settings += [setting] * len(found_rows)
+    sweep = any(getattr(records, "point", None) is not None for _, records in found)
+    extra, rows = grid_columns(rows, settings) if sweep else ((), rows)
     try:
-        path = write_logbook(rows, target, format)
+        path = write_logbook(rows, target, format, extra)
     except OSError as error:
         fail(f"cannot write {target} ({error.strerror or error}); give --to FILE")
     typer.echo(str(path))

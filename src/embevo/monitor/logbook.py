@@ -4,12 +4,14 @@ One row per (grid point, replicate, generation): the population's fitness averag
 min, max and best (the best robot's fitness, the figures' BestRob); the mean distance (m),
 collisions, coverage and loop share per live robot in that working season; the joint
 coverage of the population; and the observer's verdict, whether the population navigates
-(1 or 0; `monitor.navigation`). Dead robots count nowhere.
+(1 or 0; `monitor.navigation`). Dead robots count nowhere. A sweep's rows end with the
+grid point's preset and each config field the grid set, as columns of their own.
 """
 
 from __future__ import annotations
 
 import csv
+import json
 import warnings
 from collections.abc import Iterator
 from pathlib import Path
@@ -47,22 +49,45 @@ def logbook_rows(store, point: int | None = None, label: str = "") -> Iterator[t
                        _finite(seen.joint_coverage[g]), int(seen.navigates[g]))
 
 
-def write_logbook(rows: list[tuple], path: Path, form: str) -> Path:
-    """Write `rows` as CSV or Parquet at `path`."""
+def grid_columns(rows: list[tuple], settings: list[tuple[str, dict[str, object]]]
+                 ) -> tuple[tuple[str, ...], list[tuple]]:
+    """The grid's own columns (`preset`, then each config field a grid point set, by its
+    dotted path) and the rows with them appended; `settings[i]` is row i's grid point's
+    (preset, fields). A run's rows get empty values."""
+    paths = sorted({path for _, fields in settings for path in fields})
+    extra = ("preset", *paths)
+    if extra[1:] and set(extra) & set(COLUMNS):
+        raise ValueError(f"a grid path is named like a logbook column: {extra}")
+    return extra, [(*row, preset, *(cell(fields.get(p)) for p in paths))
+                   for row, (preset, fields) in zip(rows, settings, strict=True)]
+
+
+def cell(value: object) -> object:
+    """A grid value as a logbook cell: a list or table as its JSON text."""
+    return json.dumps(value) if isinstance(value, list | dict) else value
+
+
+def write_logbook(rows: list[tuple], path: Path, form: str,
+                  extra: tuple[str, ...] = ()) -> Path:
+    """Write `rows` as CSV or Parquet at `path` (`extra`: the grid's columns at the end)."""
     path.parent.mkdir(parents=True, exist_ok=True)
+    names = (*COLUMNS, *extra)
     if form == "csv":
         with path.open("w", newline="", encoding="utf-8") as handle:
             writer = csv.writer(handle)
-            writer.writerow(COLUMNS)
+            writer.writerow(names)
             writer.writerows(rows)
         return path
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    columns = list(zip(*rows, strict=True)) if rows else [[] for _ in COLUMNS]
+    columns = list(zip(*rows, strict=True)) if rows else [[] for _ in names]
     types = [pa.int64(), pa.string(), pa.int64(), pa.int64(), pa.int64(), *[pa.float64()] * 10,
              pa.int64()]
     table = pa.table({name: pa.array(list(values), type=kind)
-                      for name, values, kind in zip(COLUMNS, columns, types, strict=True)})
+                      for name, values, kind in zip(COLUMNS, columns, types, strict=False)}
+                     | {name: pa.array([None if v is None else str(v) for v in values],
+                                       type=pa.string())
+                        for name, values in zip(extra, columns[len(COLUMNS):], strict=True)})
     pq.write_table(table, path)
     return path

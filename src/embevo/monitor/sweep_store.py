@@ -178,6 +178,18 @@ class PointView:
         except (IndexError, TypeError, ValueError):
             raise StoreError(f"{self.path}: grid point {self.point} is damaged") from None
 
+    def setting(self) -> tuple[str, dict[str, object]]:
+        """The grid point's preset and the config fields the grid set for it."""
+        rows = self.store.query("SELECT preset, overrides FROM points WHERE point = ?",
+                                (self.point,))
+        try:
+            overrides = json.loads(rows[0][1])
+        except (IndexError, TypeError, ValueError):
+            raise StoreError(f"{self.path}: grid point {self.point} is damaged") from None
+        if not isinstance(overrides, dict):
+            raise StoreError(f"{self.path}: grid point {self.point} is damaged")
+        return str(rows[0][0]), overrides
+
     def replicates(self) -> list[int]:
         return [r for (r,) in self.store.query(
             "SELECT DISTINCT replicate FROM robots WHERE point = ? ORDER BY replicate",
