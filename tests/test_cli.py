@@ -75,6 +75,11 @@ def test_plot_and_animate(finished_run):
     result = CliRunner().invoke(app, ["animate", str(finished_run), "--generation", "2",
                                       "--speed", "20"])
     assert result.exit_code == 0
+    lines = result.stderr.splitlines()
+    assert lines[0].startswith("animate: replicate 0, generation 2 of ")
+    frames = [line for line in lines if line.startswith("drawing frame ")]
+    assert frames[0] == f"drawing frame 1 of {frames[-1].split()[-1]}"
+    assert frames[-1].split()[2] == frames[-1].split()[-1]  # the last frame is said
     gif = finished_run / "figures" / "season-r0-g2.gif"
     assert gif.read_bytes()[:6] == b"GIF89a"
     bad = CliRunner().invoke(app, ["animate", str(finished_run), "--generation", "9"])

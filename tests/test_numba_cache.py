@@ -60,3 +60,21 @@ def test_the_run_knows_whether_the_season_still_has_to_compile(tmp_path):
     assert not _numba_cache.season_compiled({"NUMBA_CACHE_DIR": str(tmp_path)})
     BatchWorld(load_arena("simple"), rules_named("chapter-exp1"), arenas=1).working_season(0.05)
     assert _numba_cache.season_compiled(dict(os.environ))
+
+
+def test_two_installs_of_the_same_source_never_share_a_cache_folder(tmp_path, monkeypatch):
+    """numba keys its index files by the source file's path: another install's files in
+    our folder would have the same names and pass for a warm cache (the compile notice
+    then did not fire on a fresh wheel install). Each install has a folder of its own."""
+    environ = {"XDG_CACHE_HOME": str(tmp_path / "cache")}
+    folders = []
+    for place in ("site-packages", "checkout"):
+        package = tmp_path / place / "embevo"
+        package.mkdir(parents=True)
+        (package / "a.py").write_text("x = 1\n")
+        monkeypatch.setattr(_numba_cache, "PACKAGE", package)
+        folders.append(_numba_cache.cache_dir(environ))
+    assert folders[0] != folders[1]
+    (folders[0] / "world").mkdir(parents=True)  # the other install compiled its season
+    (folders[0] / "world" / "season._arena_season-120.py311.nbi").write_bytes(b"other")
+    assert not _numba_cache.season_compiled(environ)  # ours (the checkout's) has not

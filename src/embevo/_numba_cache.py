@@ -3,7 +3,8 @@
 Numba invalidates a cached function when its own file changes, not when a compiled
 function it calls from another module does: an edited `fitness.account_step` would go on
 running inside a cached `world.season` kernel. embevo therefore keeps its numba cache in a
-folder named by a hash of all its source files, so that any change compiles afresh.
+folder named by a hash of all its source files and of where they are installed, so that
+any change compiles afresh and no two installs share one.
 An explicitly set NUMBA_CACHE_DIR is respected.
 
 A user who cannot write the cache location still runs: the cache then goes to a private
@@ -24,8 +25,11 @@ PACKAGE = Path(__file__).resolve().parent
 
 
 def source_hash() -> str:
-    """A short hash of every Python file of the package."""
-    digest = hashlib.sha256()
+    """A short hash of where the package is installed and of every Python file of it.
+    The place counts: numba keys its index files by the source file's path, so the cache
+    of another install of the same source (a wheel, a checkout) holds files of the same
+    names that this install cannot use, and would pass for a warm cache."""
+    digest = hashlib.sha256(str(PACKAGE).encode())
     for path in sorted(PACKAGE.rglob("*.py")):
         digest.update(path.relative_to(PACKAGE).as_posix().encode())
         digest.update(path.read_bytes())

@@ -62,6 +62,8 @@ console = Console(stderr=True)
 USER_ERRORS = (ConfigError, ArenaError, RunError, StoreError, CheckpointError,
                runfolder.FolderError)
 LOG_EVERY = 10
+ANIMATE_LOG_SECONDS = 5.0
+"""Outside a terminal, `animate` says how far it is at least this often."""
 """Generations between log lines when standard error is not a terminal."""
 
 
@@ -276,8 +278,8 @@ def run(
     log(f"replicates: {config.experiment.replicates}")
     log(f"output: {target}")
     if not season_compiled(dict(os.environ)):
-        log("compiling the world's kernels: the first run of this embevo takes about 4 s "
-            "more (numba caches them)")
+        log("compiling the world's kernels: the first run of this embevo install takes "
+            "10 to 20 s more (numba caches them)")
     if not dashboard:
         carry_out(active)
         return
@@ -643,14 +645,20 @@ def animate(
             fail(f"{out} has no finished generation yet")
         if not 1 <= generation <= done:
             fail(f"--generation must be 1..{done} for {out}")
+        log(f"animate: replicate {replicate}, generation {generation} of {out}, at "
+            f"{speed:g} x real time; drawing each frame takes a while")
         columns = (TextColumn("drawing"), BarColumn(), MofNCompleteColumn(),
                    TimeElapsedColumn(), TimeRemainingColumn())
         with Progress(*columns, console=console, disable=not console.is_terminal) as bar:
             task = bar.add_task("frames", total=None)
+            said = {"at": time.monotonic()}
 
             def drawn(done: int, total: int) -> None:
                 bar.update(task, completed=done + 1, total=total)
-                if not console.is_terminal and done % 100 == 0:
+                now = time.monotonic()
+                if not console.is_terminal and (done == 0 or done + 1 == total
+                                                or now - said["at"] >= ANIMATE_LOG_SECONDS):
+                    said["at"] = now
                     log(f"drawing frame {done + 1} of {total}")
 
             try:
