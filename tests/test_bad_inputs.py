@@ -366,9 +366,11 @@ def test_animate_refuses_a_damaged_trajectory(tmp_path, finished_run):
     assert snapshot(tmp_path) == before
 
 
-def test_the_whole_corpus_has_at_least_120_inputs():
+def test_the_whole_corpus_has_at_least_200_inputs():
+    """211 when written: 95 configs, 32 arenas, 38 command lines, 46 damaged stores (the
+    sweep's, the dashboard's and the broker's bad inputs are in their own test files)."""
     stores = len(DAMAGES) * (1 + len(READERS)) + len(CHECKPOINT_DAMAGES) + 1
-    assert len(CONFIGS) + len(ARENAS) + len(COMMAND_LINES) + stores >= 120
+    assert len(CONFIGS) + len(ARENAS) + len(COMMAND_LINES) + stores >= 200
 
 
 def test_the_largest_arena_the_limits_allow_is_built_and_filled():

@@ -122,3 +122,24 @@ def test_a_run_says_what_its_robots_did_and_warns_of_circling(tmp_path):
     (line,) = [line for line in outcome.out.splitlines() if line.startswith("behaviour:")]
     assert line.startswith("behaviour: generation 2: the population navigates in 0 of 2 "
                            "replicate(s)") and "loops 100 % of the time" in line
+
+
+def test_the_progress_bar_shows_no_fitness_before_the_first_generation(monkeypatch):
+    """On a terminal the bar once started at "avg 0.0 best 0.0", a fitness no generation
+    had; it shows "-" until the first generation ends, then that generation's."""
+    import io
+
+    from rich.console import Console
+
+    from embevo import cli
+
+    screen = io.StringIO()
+    monkeypatch.setattr(cli, "console", Console(file=screen, force_terminal=True, width=100))
+    with cli.generation_progress("exp3", 120, 0) as show:
+        cli.console.file.flush()
+        before = screen.getvalue()
+        show(1, 3002.7, 3316.0, 1.5)
+    after = screen.getvalue()
+    assert "0.0" not in before.replace("0:00:00", "")
+    assert "avg       -  best       -" in before
+    assert "avg  3002.7  best  3316.0" in after
