@@ -79,3 +79,39 @@ def test_robot_commands_follow_its_chromosome_and_reconfigure():
     robot.evolution.chromosome[0:2] = (1, 1)  # disable S1: the robot no longer sees it
     robot.reconfigure()
     assert robot.command(0b11) == robot.command(0)
+
+
+def test_a_robot_process_compiles_its_supervisor_before_it_says_it_is_ready(monkeypatch):
+    """Compiled at the first scored period instead, on a cold cache and a busy machine,
+    every robot of a process run went silent at once and was taken for dead."""
+    import queue
+
+    from embevo.experiment.config import load_config
+    from embevo.experiment.processes import robot_birth
+    from embevo.fitness import account_step
+    from embevo.robot import process
+
+    said: list[str] = []
+
+    class Watched(Supervisor):
+        def prepare(self) -> None:
+            before = len(account_step.signatures)
+            super().prepare()
+            scored = len(account_step.signatures)
+            self.step(1, True, False, 5, 0.5)  # what a period scores: nothing new to compile
+            assert len(account_step.signatures) == scored >= max(before, 1)
+            said.append("prepared")
+
+    class Body:
+        inbox: queue.Queue = queue.Queue()
+
+        def report(self, **status) -> None:
+            said.append(status["event"])
+
+    Body.inbox.put(None)  # the run ends at once
+    monkeypatch.setattr(process, "Supervisor", Watched)
+    config = load_config("exp3")
+    birth = robot_birth(config, 1)
+    robot = process.robot_from_birth(birth, transport=None)
+    assert process.run_robot(robot, None, Body(), process.fitness_rules_of(birth), 0.01) == 0
+    assert said == ["prepared", "ready"]

@@ -290,6 +290,7 @@ def run_robot(robot: Robot, radio: MqttRadio | LockstepRadio, body: BodyLink,
               rules: FitnessRules, step_seconds: float, idle: float = 60.0) -> int:
     """The robot's life until the world ends the run: generations lived."""
     supervisor = Supervisor(rules, step_seconds)
+    supervisor.prepare()  # compiled before the first `ready`, not at the first period
     control = robot.evolution
     generation = 0
     while True:

@@ -19,6 +19,15 @@ class Supervisor:
     def new_season(self) -> None:
         self._state = new_state(1, self._params)
 
+    def prepare(self) -> None:
+        """Have the accounting compiled now, on a scratch state (numba compiles it at its
+        first call, seconds on a cold cache). A robot process does this before it says it
+        is ready: compiled at its first scored period instead, under load, every robot of
+        a run went silent at once for longer than the world waits, and all were taken
+        for dead."""
+        scratch = new_state(1, self._params)
+        account_step(self._params, scratch[0], 0, True, False, 0, 1.0)
+
     def step(self, command: int, moving: bool, collided: bool, code: int = 0,
              fast_share: float = 1.0) -> None:
         """Score one control period: the command the motors executed, whether the centre
