@@ -645,8 +645,6 @@ def animate(
             fail(f"{out} has no finished generation yet")
         if not 1 <= generation <= done:
             fail(f"--generation must be 1..{done} for {out}")
-        log(f"animate: replicate {replicate}, generation {generation} of {out}, at "
-            f"{speed:g} x real time; drawing each frame takes a while")
         columns = (TextColumn("drawing"), BarColumn(), MofNCompleteColumn(),
                    TimeElapsedColumn(), TimeRemainingColumn())
         with Progress(*columns, console=console, disable=not console.is_terminal) as bar:
@@ -654,6 +652,9 @@ def animate(
             said = {"at": time.monotonic()}
 
             def drawn(done: int, total: int) -> None:
+                if done == 0:  # the season is found and whole: say what is being drawn
+                    log(f"animate: replicate {replicate}, generation {generation} of {out}, "
+                        f"{total} frames at {speed:g} x real time")
                 bar.update(task, completed=done + 1, total=total)
                 now = time.monotonic()
                 if not console.is_terminal and (done == 0 or done + 1 == total
