@@ -33,7 +33,7 @@ def timed_run(replicates: int, out: Path, figures: bool = False) -> dict[str, fl
     result = {"wall": wall, **getattr(run, "timings", {})}
     result["simulated"] = replicates * (run.config.season.seconds * len(mating) + sum(mating))
     if figures:
-        from embevo.cli import draw_figures
+        from embevo.cli.common import draw_figures
 
         start = time.perf_counter()
         draw_figures(run.store, out / "figures")

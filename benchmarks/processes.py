@@ -19,7 +19,7 @@ from pathlib import Path
 import paho.mqtt.client as mqtt
 
 from embevo.experiment.config import load_config, parse_config
-from embevo.experiment.processes import own_broker, run_processes
+from embevo.experiment.processes.launcher import own_broker, run_processes
 
 
 def option(name: str, default: float) -> float:

@@ -17,7 +17,8 @@ import numpy as np
 import paho.mqtt.client as mqtt
 
 from embevo.radio.frames import CRC, HEADER, Frame, MatingCall, Stop, crc16, encode
-from embevo.radio.mqtt import TOPIC, Broker
+from embevo.radio.link import Broker
+from embevo.radio.wire import RADIO
 
 
 def mosquitto() -> str:
@@ -86,7 +87,7 @@ def garbage(rng: np.random.Generator, generation: int) -> list[bytes]:
 
 @contextlib.contextmanager
 def hostile_publisher(broker: Broker, junk: list[bytes], flood_first: bool = False,
-                      topics: tuple[str, ...] = (TOPIC,)) -> Iterator[None]:
+                      topics: tuple[str, ...] = (RADIO,)) -> Iterator[None]:
     """A publisher on the radio channel (or `topics`) that, while the block runs, puts
     `junk` (a `garbage` list) on it every 0.25 s; the 300 STOPs at its end are sent once,
     first, when `flood_first`, and not at all otherwise."""
@@ -97,7 +98,7 @@ def hostile_publisher(broker: Broker, junk: list[bytes], flood_first: bool = Fal
 
     def publish() -> None:
         for data in junk[-300:] if flood_first else []:
-            hostile.publish(TOPIC, data)
+            hostile.publish(RADIO, data)
         while not stop.is_set():
             for topic in topics:
                 for data in junk[:-300]:

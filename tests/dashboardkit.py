@@ -15,12 +15,15 @@ from pathlib import Path
 
 import numpy as np
 
+from embevo.experiment.builders import network_spec
 from embevo.experiment.config import load_config, parse_config
-from embevo.experiment.runner import Run, network_spec
-from embevo.experiment.sweep import Sweep, SweepSpec, grid_points, parse_grid, run_task
+from embevo.experiment.runner import Run
+from embevo.experiment.study import SweepSpec, grid_points, parse_grid
+from embevo.experiment.sweep import Sweep, run_task
 from embevo.genome import ChromosomeLayout
 from embevo.monitor.dashboard.serving import Dashboard
-from embevo.monitor.store import STORE_NAME, RobotRecord, SeasonRecord, Store
+from embevo.monitor.records import RobotRecord, SeasonRecord
+from embevo.monitor.store import STORE_NAME, Store
 
 CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
                  "--disable-background-networking", "--disable-component-update",

@@ -7,7 +7,7 @@ from embevo.experiment.config import preset_files
 from tests.clikit import embevo, markdown_tables
 
 COMMANDS = ["run", "resume", "sweep", "plot", "animate", "report", "export", "experiments",
-            "arenas", "version", "dashboard", "robot", "world", "monitor"]
+            "arenas", "dashboard", "robot", "world", "monitor"]
 
 
 def test_the_list_of_commands_is_complete():
@@ -131,12 +131,13 @@ def test_the_progress_bar_shows_no_fitness_before_the_first_generation(monkeypat
 
     from rich.console import Console
 
-    from embevo import cli
+    from embevo.cli import common
+    from embevo.cli.progress import generation_progress
 
     screen = io.StringIO()
-    monkeypatch.setattr(cli, "console", Console(file=screen, force_terminal=True, width=100))
-    with cli.generation_progress("exp3", 120, 0) as show:
-        cli.console.file.flush()
+    monkeypatch.setattr(common, "console", Console(file=screen, force_terminal=True, width=100))
+    with generation_progress("exp3", 120, 0) as show:
+        common.console.file.flush()
         before = screen.getvalue()
         show(1, 3002.7, 3316.0, 1.5)
     after = screen.getvalue()

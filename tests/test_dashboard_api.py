@@ -17,8 +17,8 @@ import numpy as np
 import pytest
 from websockets.sync.client import connect
 
+from embevo.experiment.builders import network_spec, replicate_connectivity
 from embevo.experiment.config import parse_config
-from embevo.experiment.runner import network_spec, replicate_connectivity
 from embevo.genome import ChromosomeLayout, enabled_sensors, network_genes
 from embevo.monitor.dashboard import HOST, PORT, views
 from embevo.monitor.dashboard.app import DashboardError, create_app

@@ -2,6 +2,7 @@ import numpy as np
 import pytest
 
 from embevo.commands import Command
+from embevo.experiment.builders import network_spec, new_replicate
 from embevo.experiment.config import load_config
 from embevo.experiment.handdesigned import (
     CLEAR,
@@ -12,7 +13,6 @@ from embevo.experiment.handdesigned import (
     hand_designed_network,
     rule_table,
 )
-from embevo.experiment.runner import network_spec, new_replicate
 from embevo.fitness import rules_named
 from embevo.ramnet import compile_tables
 from embevo.world import BatchWorld, SensorModel, load_arena

@@ -21,8 +21,9 @@ from embevo.monitor.plots import (
     experiment_figures,
     robots_plot,
 )
+from embevo.monitor.records import COMMAND_COLUMNS
 from embevo.monitor.stats import behaviour, curves, movement_warning, summarise
-from embevo.monitor.store import COMMAND_COLUMNS, STORE_NAME, Store
+from embevo.monitor.store import STORE_NAME, Store
 from tests.clikit import embevo, markdown_tables
 
 

@@ -19,11 +19,11 @@ import numpy as np
 import pytest
 
 from embevo.experiment.config import load_config, parse_config
-from embevo.experiment.processes import PROCESSES_NAME, run_processes, status_of, well_formed
+from embevo.experiment.processes.launcher import PROCESSES_NAME, run_processes
+from embevo.experiment.processes.monitor import well_formed
 from embevo.experiment.runner import Run
 from embevo.monitor.store import STORE_NAME, Store
-from embevo.radio.lockstep import answer_topic, cue_topic
-from embevo.radio.mqtt import TOPIC
+from embevo.radio.wire import RADIO, answer_topic, cue_topic, report_of
 from tests.brokerkit import garbage, hostile_publisher, running_broker
 from tests.clikit import embevo, generations_done
 
@@ -171,7 +171,7 @@ def test_garbage_on_the_radio_and_the_air_links_changes_nothing(tmp_path, broker
     answers: the lock-step run's records equal the one-process run's, and what each side
     dropped is counted in the store's meta."""
     out = tmp_path / "garbage"
-    topics = (TOPIC, *(t for i in range(1, 7) for t in (cue_topic(i), answer_topic(i))))
+    topics = (RADIO, *(t for i in range(1, 7) for t in (cue_topic(i), answer_topic(i))))
     with hostile_publisher(broker.broker, garbage(np.random.default_rng(3), 1),
                            topics=topics):
         assert run_processes(short(3), out, broker.broker, time_scale=SCALE).recorded == 3
@@ -207,7 +207,7 @@ def test_garbage_on_the_radio_in_real_time_is_dropped_and_counted(tmp_path, brok
     ("embevo/robot/2/motors", b'{"event": "mated"}'),
 ])
 def test_a_status_message_that_is_not_a_robot_report_is_ignored(topic, payload):
-    assert status_of(topic, payload) is None
+    assert report_of(topic, payload) is None
 
 
 def test_a_mated_report_is_taken_only_whole():

@@ -11,7 +11,9 @@ import numpy as np
 import pytest
 
 from embevo.radio.frames import Frame, Stop, decode, encode
-from embevo.radio.mqtt import TOPIC, Broker, BrokerError, LinkFaults, MqttRadio, drive
+from embevo.radio.link import Broker, BrokerError
+from embevo.radio.mqtt import LinkFaults, MqttRadio, drive
+from embevo.radio.wire import RADIO
 from embevo.robot.evolution import EvolutionaryControl
 from tests.brokerkit import garbage, hostile_publisher, running_broker
 from tests.matingkit import Population
@@ -78,7 +80,7 @@ def test_injected_loss_drops_about_that_share(broker):
     a, b = radios(broker, 2, faults=LinkFaults(loss=0.3), rng=np.random.default_rng(8))
     try:
         for k in range(400):
-            a.client.publish(TOPIC, encode(Frame(1, k, Stop(k))))
+            a.link.publish(RADIO, encode(Frame(1, k, Stop(k))))
         deadline = b.now() + 30
         while b.counters.received < 400 and b.now() < deadline:
             b.receive(1.0)
@@ -174,7 +176,7 @@ def test_a_garbage_publisher_changes_nothing_and_the_season_ends_on_time(broker)
 
 
 def test_an_answer_on_the_air_is_read_back_whole_or_refused():
-    from embevo.radio.lockstep import Answer
+    from embevo.radio.wire import Answer
 
     answer = Answer(7, 12.25, False, (b"\x01\x02\x03", b"\xff" * 40))
     assert Answer.unpack(answer.pack()) == answer

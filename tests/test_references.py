@@ -6,7 +6,8 @@ import pytest
 
 from embevo.commands import Command
 from embevo.experiment.config import load_config, parse_config
-from embevo.experiment.processes import ProcessError, run_processes
+from embevo.experiment.processes import ProcessError
+from embevo.experiment.processes.launcher import run_processes
 from embevo.experiment.references import constant_network
 from embevo.experiment.runner import Run
 from embevo.fitness import COMMAND_NAMES

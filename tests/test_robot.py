@@ -87,7 +87,7 @@ def test_a_robot_process_compiles_its_supervisor_before_it_says_it_is_ready(monk
     import queue
 
     from embevo.experiment.config import load_config
-    from embevo.experiment.processes import robot_birth
+    from embevo.experiment.processes.launcher import births
     from embevo.fitness import account_step
     from embevo.robot import process
 
@@ -111,7 +111,7 @@ def test_a_robot_process_compiles_its_supervisor_before_it_says_it_is_ready(monk
     Body.inbox.put(None)  # the run ends at once
     monkeypatch.setattr(process, "Supervisor", Watched)
     config = load_config("exp3")
-    birth = robot_birth(config, 1)
+    birth = births(config)[0]
     robot = process.robot_from_birth(birth, transport=None)
-    assert process.run_robot(robot, None, Body(), process.fitness_rules_of(birth), 0.01) == 0
+    assert process.run_robot(robot, None, Body(), birth.fitness, 0.01) == 0
     assert said == ["prepared", "ready"]

@@ -20,7 +20,8 @@ import pytest
 
 from embevo.experiment.config import load_config, parse_config
 from embevo.experiment.runner import Run
-from embevo.experiment.sweep import SweepSpec, batch_size, grid_points, parse_grid, plan_tasks
+from embevo.experiment.study import SweepSpec, grid_points, parse_grid
+from embevo.experiment.sweep import batch_size, plan_tasks
 from embevo.monitor.compare import compare
 from embevo.monitor.store import STORE_NAME, Store
 from embevo.monitor.sweep_store import RECORD_TABLES, SWEEP_STORE_NAME, SweepStore
@@ -101,7 +102,8 @@ def test_tasks_cover_every_replicate_once_and_keep_workers_busy():
 LOCAL_SWEEP = """
 import sys
 from pathlib import Path
-from embevo.experiment.sweep import Sweep, SweepSpec, dask_client, parse_grid
+from embevo.experiment.study import SweepSpec, parse_grid
+from embevo.experiment.sweep import Sweep, dask_client
 
 if __name__ == "__main__":
     config, out = sys.argv[1], Path(sys.argv[2])
@@ -402,7 +404,7 @@ def test_report_compares_and_export_equals_the_records(tmp_path):
 
 
 def test_a_study_file_with_variants_sets_each_variant_one_at_a_time(tmp_path):
-    from embevo.experiment.sweep import load_study
+    from embevo.experiment.study import load_study
 
     study = tmp_path / "study.toml"
     study.write_text('[sweep]\nname = "readings"\npresets = ["exp1", "exp3"]\nreplicates = 2\n'
@@ -427,7 +429,7 @@ def test_a_study_file_with_variants_sets_each_variant_one_at_a_time(tmp_path):
 
 
 def test_the_reproduction_study_is_valid():
-    from embevo.experiment.sweep import load_study
+    from embevo.experiment.study import load_study
 
     points = grid_points(load_study(Path(__file__).resolve().parents[1] / "studies"
                                     / "reproduction.toml"))

@@ -21,6 +21,7 @@ import numpy as np
 
 from embevo.commands import COMMAND_COUNT
 from embevo.genome import SENSOR_COUNT
+from embevo.seeding import Stream, generator, replicate_seed
 
 LINE_COUNT = 2 * SENSOR_COUNT
 CODE_COUNT = 1 << LINE_COUNT
@@ -88,6 +89,12 @@ def connectivity_matrix(spec: NetworkSpec, rng: np.random.Generator) -> np.ndarr
         if len(np.unique(matrix // 2)) == SENSOR_COUNT:
             return matrix.astype(np.int64)
     raise RuntimeError("could not draw a connectivity matrix covering every sensor")
+
+
+def replicate_connectivity(spec: NetworkSpec, seed: int, b: int) -> np.ndarray:
+    """Replicate b's connectivity matrix below the experiment seed `seed`: fixed for the
+    run, shared by its robots (and kept in the run's meta, `Store.connectivity`)."""
+    return connectivity_matrix(spec, generator(replicate_seed(seed, b), Stream.CONNECTIVITY))
 
 
 def neuron_addresses(connectivity: np.ndarray, codes: np.ndarray) -> np.ndarray:

@@ -2,11 +2,51 @@
 
 Children are derived by path, never by `SeedSequence.spawn`, which counts how often it
 was called: the same path always names the same stream, however often it is asked for.
+
+The tree: replicate b is child b of the experiment seed (so replicate b of a
+10-replicate run is a 1-replicate run's replicate b), and below each replicate every
+stream has its number in `Stream`; below the arena's, `ArenaStream`'s. Every use of a
+stream names it from here.
 """
 
 from __future__ import annotations
 
+from enum import IntEnum
+
 import numpy as np
+
+
+class Stream(IntEnum):
+    """The streams below a replicate."""
+
+    CONNECTIVITY = 0
+    """The connectivity matrix its robots share."""
+    CHROMOSOMES = 1
+    """The initial chromosomes."""
+    ARENA = 2
+    """The arena: placement and sensor noise (`ArenaStream`)."""
+    RADIO = 3
+    """The simulated medium: loss, corruption, duplication."""
+    ROBOT = 4
+    """(ROBOT, i): robot i's own choices (its mating, mutation, back-off)."""
+    SELECTION = 5
+    """The population's shared selection seed."""
+    LINK = 9
+    """(LINK, i): the faults robot i's real-time radio link injects (process mode)."""
+
+
+class ArenaStream(IntEnum):
+    """The streams below a replicate's arena."""
+
+    NOISE = 0
+    """The seed of the sensors' counter-based noise."""
+    PLACEMENT = 1
+    """Where the robots start."""
+
+
+def replicate_seed(seed: int | np.random.SeedSequence, b: int) -> np.random.SeedSequence:
+    """Replicate b's node of the tree."""
+    return child(seed, b)
 
 
 def seed_sequence(seed: int | np.random.SeedSequence) -> np.random.SeedSequence:

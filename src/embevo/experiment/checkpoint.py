@@ -16,7 +16,7 @@ import zipfile
 
 import numpy as np
 
-from embevo.monitor.store import arrays_to_bytes
+from embevo.monitor.records import arrays_to_bytes
 
 FORMAT = 2
 """The checkpoint layout; bump it when the layout changes. (2: each replicate's

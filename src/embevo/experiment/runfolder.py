@@ -19,6 +19,7 @@ import platform
 import socket
 import subprocess
 import sys
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import tomli_w
@@ -68,6 +69,22 @@ def claim(out: Path, store_name: str, force: bool, refusal: str) -> FolderLock:
             raise FolderError(refusal)
         clear(out, store_name)
     return lock
+
+
+@contextlib.contextmanager
+def claimed(out: Path, store_name: str, force: bool, refusal: str, write: Callable[[], None],
+            record: dict) -> Iterator[tuple[FolderLock, dict]]:
+    """`out` claimed for a new writer, once everything is validated (`check_new` first):
+    locked (its records cleared with `force`), `write` done (the writer's config), a
+    session begun in `run.json`; the block gets the lock and the session's record. If the
+    block raises, the lock is released; otherwise whatever the block made holds it."""
+    lock = claim(out, store_name, force, refusal)
+    try:
+        write()
+        yield lock, begin_session(out, record)
+    except BaseException:
+        lock.release()
+        raise
 
 
 class FolderLock:

@@ -2,15 +2,12 @@
 one batch), mating seasons through each replicate's robots and radio, the monitor
 recording every frame, and a checkpoint after every generation.
 
-Seeds (one experiment seed, a tree by path): replicate b is child b of the experiment
-seed, so replicate b of a 10-replicate run is the same as a 1-replicate run with the
-same seed. Below it: 0 connectivity, 1 initial chromosomes, 2 the arena (placement and
-sensor noise), 3 the radio, (4, i) robot i, 5 the population's shared selection seed.
+What each replicate is built from is `experiment.builders`; its seeds are the tree of
+`seeding.Stream`.
 """
 
 from __future__ import annotations
 
-import math
 import time
 import warnings
 from collections.abc import Callable, Sequence
@@ -22,64 +19,30 @@ import numpy as np
 
 from embevo import __version__
 from embevo.experiment import runfolder
+from embevo.experiment.builders import Replicate, network_spec, new_replicate, new_world
 from embevo.experiment.checkpoint import CheckpointError, pack_checkpoint, unpack_checkpoint
-from embevo.experiment.config import MAX_OBSERVER_BYTES, Config, ConfigError, parse_config
-from embevo.experiment.handdesigned import hand_designed_network
+from embevo.experiment.config import Config, ConfigError, parse_config
 from embevo.experiment.mating import run_mating_season
-from embevo.experiment.references import CONSTANT_INITS, constant_network
 from embevo.genome import ChromosomeLayout, network_genes
-from embevo.monitor.listener import Listener
-from embevo.monitor.store import (
-    STORE_NAME,
+from embevo.monitor.records import (
     FrameRecord,
     RobotRecord,
     SeasonRecord,
-    Store,
+    TrajectoryRecord,
     arrays_to_bytes,
     pack_bits,
 )
-from embevo.radio.frames import Channel
-from embevo.radio.medium import MediumConfig, SimMedium
-from embevo.radio.transport import Transport
-from embevo.ramnet import Networks, NetworkSpec, connectivity_matrix
-from embevo.robot.evolution import MatingRules
-from embevo.robot.robot import Robot
-from embevo.seeding import child, generator
-from embevo.selection import make_strategy
-from embevo.world import BatchWorld, SensorModel
-from embevo.world.arena import Arena, ArenaError, build_arena, load_arena
+from embevo.monitor.store import STORE_NAME, Store
+from embevo.ramnet import Networks
+from embevo.world import BatchWorld
+from embevo.world.arena import Arena, build_arena, load_arena
 from embevo.world.batch import SeasonResult
-from embevo.world.exploration import COVER_CELL, joint_coverage, observer_bytes
-from embevo.world.placement import NoRoomError
+from embevo.world.exploration import joint_coverage
 from embevo.world.recording import Recording, Trajectory
 
 
 class RunError(RuntimeError):
     """A run that cannot start or resume (existing output, missing or bad records)."""
-
-
-@dataclass
-class Replicate:
-    """One population: its connectivity matrix, its robots, its radio and the monitor
-    listening to it."""
-
-    connectivity: np.ndarray
-    robots: list[Robot]
-    medium: SimMedium
-    listener: Listener
-
-    def state(self) -> dict:
-        return {"medium": self.medium.state(),
-                "robots": [r.evolution.state() for r in self.robots]}
-
-    def restore(self, state: dict) -> None:
-        if len(state["robots"]) != len(self.robots):
-            raise CheckpointError(f"the checkpoint has {len(state['robots'])} robots, "
-                                  f"the config {len(self.robots)}")
-        self.medium.restore(state["medium"])
-        for robot, saved in zip(self.robots, state["robots"], strict=True):
-            robot.evolution.restore(saved)
-            robot.reconfigure()
 
 
 @dataclass(frozen=True)
@@ -94,114 +57,6 @@ class GenerationSummary:
 
 
 Progress = Callable[[GenerationSummary], None]
-
-
-def network_spec(config: Config) -> NetworkSpec:
-    n = config.network
-    return NetworkSpec(groups=n.groups, neurons=n.neurons, inputs=n.inputs)
-
-
-def strategy_params(config: Config) -> dict[str, int]:
-    """The parameters of the config's selection strategy (`selection.make_strategy`)."""
-    e = config.evolution
-    return {"inheritance": {"window": e.window},
-            "tournament": {"size": e.tournament_size}}.get(e.selection, {})
-
-
-def mating_rules(config: Config, replicate_seed: np.random.SeedSequence,
-                 layout: ChromosomeLayout) -> MatingRules:
-    e = config.evolution
-    return MatingRules(
-        robots=config.population.robots,
-        strategy=make_strategy(e.selection, **strategy_params(config)),
-        mutation_rate=e.mutation_rate,
-        evolvable=layout.evolvable_mask(e.regions),
-        back_mutation=e.back_mutation,
-        back_mutation_keeps_rate=e.back_mutation_reading == "keep-rate",
-        shared_seed=int(child(replicate_seed, 5).generate_state(1)[0]),
-        channel=channel(config),
-    )
-
-
-def channel(config: Config) -> Channel:
-    return Channel(bit_rate=config.radio.bit_rate)
-
-
-def initial_chromosomes(config: Config, layout: ChromosomeLayout, spec: NetworkSpec,
-                        connectivity: np.ndarray, rng: np.random.Generator) -> list[np.ndarray]:
-    regions = config.evolution.regions
-    chromosomes = [layout.random_chromosome(regions, rng)
-                   for _ in range(config.population.robots)]
-    init = config.population.init
-    if init == "hand-designed" or init in CONSTANT_INITS:
-        network = (hand_designed_network(spec, connectivity) if init == "hand-designed"
-                   else constant_network(spec, CONSTANT_INITS[init]))
-        for bits in chromosomes:
-            bits[layout.region("network")] = network
-    return chromosomes
-
-
-def replicate_connectivity(config: Config, b: int) -> np.ndarray:
-    """Replicate b's connectivity matrix: fixed for the run, shared by its robots."""
-    return connectivity_matrix(network_spec(config), generator(child(config.experiment.seed, b), 0))
-
-
-def new_medium(config: Config, b: int) -> SimMedium:
-    """Replicate b's radio medium, with its own random stream: the same air whether the
-    robots run in the runner or as processes in lock-step."""
-    r = config.radio
-    return SimMedium(MediumConfig(channel=channel(config), loss=r.loss,
-                                  corruption=r.corruption, duplication=r.duplication),
-                     generator(child(config.experiment.seed, b), 3))
-
-
-def new_replicate(config: Config, b: int) -> Replicate:
-    """Replicate b as it starts: connectivity, robots, radio, monitor."""
-    medium = new_medium(config, b)
-    listener = Listener()
-    medium.listen(listener)
-    robots = []
-    for i in range(1, config.population.robots + 1):
-        robot = new_robot(config, b, i, medium.port(i))
-        medium.attach(robot.evolution)
-        robots.append(robot)
-    return Replicate(replicate_connectivity(config, b), robots, medium, listener)
-
-
-def new_robot(config: Config, b: int, robot_id: int, transport: Transport) -> Robot:
-    """Robot `robot_id` of replicate b as it starts, on the radio `transport`: the same
-    robot whether it runs in the runner or as a process of its own."""
-    seed = child(config.experiment.seed, b)
-    spec = network_spec(config)
-    layout = ChromosomeLayout(spec.total_bits)
-    connectivity = replicate_connectivity(config, b)
-    chromosomes = initial_chromosomes(config, layout, spec, connectivity, generator(seed, 1))
-    return Robot(robot_id, spec, connectivity, mating_rules(config, seed, layout),
-                 chromosomes[robot_id - 1], transport, generator(seed, 4, robot_id),
-                 speeds_evolved="speeds" in config.evolution.regions)
-
-
-def new_world(config: Config, arena: Arena, ids: Sequence[int]) -> BatchWorld:
-    """The batch world of replicates `ids`: arena k of the batch is replicate ids[k]. An
-    arena too large for the observer's cell maps of so many robots is a ConfigError."""
-    robots = len(ids) * config.population.robots
-    cells = math.ceil(arena.width / COVER_CELL) * math.ceil(arena.height / COVER_CELL)
-    need = observer_bytes(robots, cells, config.season.step)
-    if need > MAX_OBSERVER_BYTES:
-        raise ConfigError(f"world.arena: the observer's 10 cm cell maps of {robots} robots "
-                          f"in {arena.source} ({arena.width:g} x {arena.height:g} m) need "
-                          f"{need >> 20} MB; at most {MAX_OBSERVER_BYTES >> 20} MB (fewer "
-                          "replicates or a smaller arena)")
-    w = config.world
-    sensors = SensorModel(range_setting=w.range, noise_sd=w.noise_sd, false_rate=w.false_rate)
-    seeds = [child(child(config.experiment.seed, b), 2) for b in ids]
-    try:
-        return BatchWorld(arena, config.fitness.resolved(), arenas=len(seeds),
-                          robots=config.population.robots, seed=seeds, sensors=sensors,
-                          step_seconds=config.season.step)
-    except NoRoomError as error:
-        raise ArenaError(f"{arena.source}: no room to place {config.population.robots} "
-                         f"robots for this seed ({error})") from None
 
 
 def replicate_ids(config: Config, chosen: Sequence[int] | None) -> tuple[int, ...]:
@@ -260,18 +115,15 @@ class Run:
         arena = load_arena(config.world.arena, config.population.robots)
         population = [new_replicate(config, b) for b in ids]
         world = new_world(config, arena, ids)
-        lock = runfolder.claim(out, STORE_NAME, force, refusal)
-        store_path = out / STORE_NAME
-        try:
-            layout = arena.layout.model_dump(mode="json")
-            runfolder.write_config(out, config, layout)
-            record = runfolder.begin_session(out, provenance or _default_provenance(config))
-            store = Store.create(store_path, {"config": config.model_dump(mode="json"),
-                                              "arena": layout, "embevo": __version__,
-                                              "replicates": list(ids)})
-        except BaseException:
-            lock.release()
-            raise
+        layout = arena.layout.model_dump(mode="json")
+        with runfolder.claimed(out, STORE_NAME, force, refusal,
+                               lambda: runfolder.write_config(out, config, layout),
+                               provenance or _default_provenance(config)) as (lock, record):
+            connectivity = {str(b): rep.connectivity.tolist()
+                            for b, rep in zip(ids, population, strict=True)}
+            store = Store.create(out / STORE_NAME, {
+                "config": config.model_dump(mode="json"), "arena": layout,
+                "embevo": __version__, "replicates": list(ids), "connectivity": connectivity})
         return cls(config, arena, store, world, ids, population, 0, lock, record)
 
     @classmethod
@@ -488,14 +340,12 @@ class Run:
             robot.reconfigure()
         return rows
 
-    def _trajectories(self, g: int, t: Trajectory | None) -> list[tuple[int, int, int, bytes]]:
+    def _trajectories(self, g: int, t: Trajectory | None) -> list[TrajectoryRecord]:
         if t is None:
             return []
-        return [(self.ids[k], g, t.every, arrays_to_bytes(pose=t.pose[n], command=t.command[n],
-                                                          touching=t.touching[n],
-                                                          code=t.code[n],
-                                                          visited=t.visited[n]))
-                for n, k in enumerate(t.arenas)]
+        return [TrajectoryRecord(self.ids[k], g, t.every, arrays_to_bytes(
+            pose=t.pose[n], command=t.command[n], touching=t.touching[n], code=t.code[n],
+            visited=t.visited[n])) for n, k in enumerate(t.arenas)]
 
     def _summary(self, g: int, season: SeasonResult, lengths: list[float]) -> GenerationSummary:
         alive = np.array([[rep.medium.alive(r.robot_id) for r in rep.robots]

@@ -13,7 +13,8 @@ import numpy as np
 
 from embevo.fitness import resolve_rules
 from embevo.monitor.navigation import Navigation, navigation
-from embevo.monitor.store import COMMAND_COLUMNS, Store
+from embevo.monitor.records import COMMAND_COLUMNS
+from embevo.monitor.store import Store
 
 CHECKPOINTS = (1, 30, 60, 120)
 """The generations the report shows (with the last one, when it is none of these)."""

@@ -15,27 +15,31 @@ readers open it. Whatever SQLite says of a damaged file becomes a one-line `Stor
 from __future__ import annotations
 
 import contextlib
-import io
 import json
-import math
 import os
 import sqlite3
 import zipfile
 from collections.abc import Callable, Iterable, Iterator, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from embevo.fitness import COMMAND_NAMES
+from embevo.monitor.records import (
+    COMMAND_COLUMNS,
+    EXPLORATION_COLUMNS,
+    SEASON_MEASURES,
+    FrameRecord,
+    RobotRecord,
+    SeasonRecord,
+    TrajectoryRecord,
+    bytes_to_arrays,
+    check_measure,
+    insert_statement,
+    measure_table,
+    season_series,
+)
 
-COMMAND_COLUMNS = tuple(f"steps_{name}" for name in COMMAND_NAMES)
-"""The robots table's columns of steps under each command (FF .. TLL, RESCUE)."""
 STEP_COLUMNS = ", ".join(f"{column} INTEGER" for column in COMMAND_COLUMNS)
-EXPLORATION_COLUMNS = {"robots": ("coverage", "loop_share"), "seasons": ("joint_coverage",)}
-"""The observer's exploration measures (`world.exploration`), the last columns of their
-tables. A store written before embevo recorded them lacks them: readers read them as
-missing (NaN), and a writer that resumes it adds them (NULL in the older rows)."""
 
 SCHEMA = f"""
 CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
@@ -61,11 +65,6 @@ CREATE TABLE IF NOT EXISTS checkpoint (
 """
 
 SCHEMA_TABLES = ("meta", "robots", "seasons", "frames", "trajectories", "checkpoint")
-ROBOT_MEASURES = ("fitness", "score", "collisions", "distance", *COMMAND_COLUMNS,
-                  *EXPLORATION_COLUMNS["robots"])
-SEASON_MEASURES = ("mating_seconds", *EXPLORATION_COLUMNS["seasons"])
-ROBOT_COLUMNS = 11 + len(COMMAND_COLUMNS) + len(EXPLORATION_COLUMNS["robots"])
-SEASON_COLUMNS = 7 + len(EXPLORATION_COLUMNS["seasons"])
 STORE_NAME = "records.sqlite"
 META_KEYS = ("config", "arena", "embevo")
 """What every store's meta holds."""
@@ -78,132 +77,6 @@ class StoreError(RuntimeError):
 class StoreGone(StoreError):
     """The store's file was deleted (or replaced) while it was being written: what was
     written is lost with it."""
-
-
-def fields_of(record: object) -> tuple:
-    """A record's fields in order, as they are (`dataclasses.astuple` deep-copies every
-    value, which costs more than writing the row)."""
-    return tuple(vars(record).values())
-
-
-@dataclass(frozen=True)
-class RobotRecord:
-    """One robot in one generation: its season and what it did in the mating season.
-
-    `chromosome` is the one evaluated in the working season; `mask` the back-mutation
-    mask after the mating season (empty without back-mutation prevention);
-    `command_steps` the control periods it spent under FF .. TLL and RESCUE; `coverage`
-    and `loop_share` what the observer saw of its exploration (`world.exploration`; loop
-    share None for a season shorter than a loop window).
-    """
-
-    replicate: int
-    generation: int
-    robot: int
-    fitness: int
-    score: float
-    role: str
-    partner: int | None
-    chromosome: bytes
-    mask: bytes
-    collisions: int
-    distance: float
-    command_steps: tuple[int, ...]
-    coverage: float | None
-    loop_share: float | None
-
-    def row(self) -> tuple:
-        values = fields_of(self)
-        return (*values[:11], *self.command_steps, *(finite_or_none(v) for v in values[12:]))
-
-
-def finite_or_none(value: float | None) -> float | None:
-    """A measure as SQLite keeps it: NaN (no value) as NULL."""
-    return None if value is None or math.isnan(value) else float(value)
-
-
-@dataclass(frozen=True)
-class SeasonRecord:
-    """One replicate's seasons in one generation: the mating season's length and radio
-    counts, and the population's joint coverage of the working season (live robots)."""
-
-    replicate: int
-    generation: int
-    mating_seconds: float
-    frames_sent: int
-    frames_collided: int
-    frames_lost: int
-    frames_damaged: int
-    joint_coverage: float | None
-
-    def row(self) -> tuple:
-        return (*fields_of(self)[:-1], finite_or_none(self.joint_coverage))
-
-
-@dataclass(frozen=True)
-class FrameRecord:
-    replicate: int
-    generation: int
-    idx: int
-    time: float
-    source: int
-    kind: str
-    damaged: bool
-    data: bytes
-
-
-def pack_bits(bits: np.ndarray | None) -> bytes:
-    return b"" if bits is None else np.asarray(bits, dtype=np.uint8).tobytes()
-
-
-NPZ_LEVEL = 1
-"""zlib level of the stored .npz blobs: level 1 packs trajectories nearly as small as
-numpy's default (6) at a fraction of the time a generation spends writing them."""
-
-
-def arrays_to_bytes(compress: bool = True, **arrays: np.ndarray) -> bytes:
-    """An .npz archive of `arrays` (what `np.load` reads), deflated at NPZ_LEVEL or
-    stored as is."""
-    buffer = io.BytesIO()
-    method = zipfile.ZIP_DEFLATED if compress else zipfile.ZIP_STORED
-    with zipfile.ZipFile(buffer, "w", method, compresslevel=NPZ_LEVEL) as archive:
-        for name, array in arrays.items():
-            with archive.open(f"{name}.npy", "w", force_zip64=True) as member:
-                np.lib.format.write_array(member, np.asanyarray(array), allow_pickle=False)
-    return buffer.getvalue()
-
-
-def bytes_to_arrays(data: bytes) -> dict[str, np.ndarray]:
-    with np.load(io.BytesIO(data), allow_pickle=False) as npz:
-        return {name: npz[name] for name in npz.files}
-
-
-def check_measure(column: str, measures: Sequence[str] = ROBOT_MEASURES) -> str:
-    """`column` if it is one of `measures` (per robot in the robots table by default)."""
-    if column not in measures:
-        raise ValueError(f"unknown measure {column!r}; allowed: {', '.join(measures)}")
-    return column
-
-
-def measure_table(rows: Sequence[tuple]) -> np.ndarray:
-    """(generations, robots) from rows of (generation, robot, role, value), NaN for the
-    dead and for what is missing."""
-    if not rows:
-        return np.zeros((0, 0))
-    out = np.full((max(r[0] for r in rows) + 1, max(r[1] for r in rows)), np.nan)
-    for g, robot, role, value in rows:
-        if role != "dead" and value is not None:
-            out[g, robot - 1] = value
-    return out
-
-
-def season_series(rows: Sequence[tuple]) -> np.ndarray:
-    """(generations,) from rows of (generation, value), NaN for what is missing."""
-    out = np.full(max((r[0] for r in rows), default=-1) + 1, np.nan)
-    for g, value in rows:
-        if value is not None:
-            out[g] = value
-    return out
 
 
 def _ro_uri(path: Path, immutable: bool = False) -> str:
@@ -312,6 +185,18 @@ class Records:
             self._db.execute("INSERT OR REPLACE INTO meta VALUES (?, ?)",
                              (key, json.dumps(value)))
 
+    def connectivity(self, replicate: int) -> np.ndarray | None:
+        """Replicate `replicate`'s connectivity matrix as the run kept it in its meta;
+        None in a store written before runs kept it."""
+        kept = self.meta().get("connectivity")
+        matrix = kept.get(str(replicate)) if isinstance(kept, dict) else None
+        if matrix is None:
+            return None
+        try:
+            return np.array(matrix, dtype=np.int64).reshape(len(matrix), -1)
+        except (TypeError, ValueError):
+            raise StoreError(f"{self.path}: its meta is damaged (connectivity)") from None
+
     def meta(self) -> dict[str, object]:
         with self._guard("read its meta"):
             rows = self._db.execute("SELECT key, value FROM meta").fetchall()
@@ -403,19 +288,20 @@ class Store(Records):
         robots: Iterable[RobotRecord],
         seasons: Iterable[SeasonRecord],
         frames: Iterable[FrameRecord],
-        trajectories: Iterable[tuple[int, int, int, bytes]],
+        trajectories: Iterable[TrajectoryRecord],
         checkpoint: bytes,
     ) -> None:
         """Everything about `generation`, and the state to resume after it, atomically."""
         self.check_still_there()
         with self._guard(f"write generation {generation + 1}"), self._db:
-            self._db.executemany(f"INSERT INTO robots VALUES ({','.join('?' * ROBOT_COLUMNS)})",
+            self._db.executemany(insert_statement("robots", RobotRecord),
                                  (r.row() for r in robots))
-            self._db.executemany(f"INSERT INTO seasons VALUES ({','.join('?' * SEASON_COLUMNS)})",
+            self._db.executemany(insert_statement("seasons", SeasonRecord),
                                  (s.row() for s in seasons))
-            self._db.executemany("INSERT INTO frames VALUES (?,?,?,?,?,?,?,?)",
-                                 (fields_of(f) for f in frames))
-            self._db.executemany("INSERT INTO trajectories VALUES (?,?,?,?)", trajectories)
+            self._db.executemany(insert_statement("frames", FrameRecord),
+                                 (f.row() for f in frames))
+            self._db.executemany(insert_statement("trajectories", TrajectoryRecord),
+                                 (t.row() for t in trajectories))
             self._db.execute("INSERT OR REPLACE INTO checkpoint VALUES (1, ?, ?)",
                              (generation + 1, checkpoint))
 

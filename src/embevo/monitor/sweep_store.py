@@ -18,17 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
-from embevo.monitor.store import (
-    SEASON_MEASURES,
-    STEP_COLUMNS,
-    Records,
-    StoreError,
-    check_measure,
-    create_whole,
-    measure_table,
-    season_series,
-    write_meta,
-)
+from embevo.monitor.records import SEASON_MEASURES, check_measure, measure_table, season_series
+from embevo.monitor.store import STEP_COLUMNS, Records, StoreError, create_whole, write_meta
 
 SWEEP_STORE_NAME = "sweep.sqlite"
 

@@ -20,91 +20,18 @@ whose battery fails does on the medium.
 
 from __future__ import annotations
 
-import math
 import queue
-import struct
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
-from enum import IntEnum
 
+from embevo.radio.link import Broker, Link
 from embevo.radio.medium import SimMedium
-from embevo.radio.mqtt import Broker, BrokerError, connect, nodelay
 from embevo.radio.transport import Node
+from embevo.radio.wire import Answer, Cue, CueMessage, answer_topic, cue_topic
 
-CUE = struct.Struct(">IBd")
-"""World to robot: sequence number, kind, the air's clock; a FRAME cue is followed by the
-frame's bytes."""
-ANSWER = struct.Struct(">IdB")
-"""Robot to world: the cue's sequence number, when the robot next wants waking (NaN for
-never), whether its season is over; followed by each frame it sent as length and bytes."""
-LENGTH = struct.Struct(">H")
-HEARD = struct.Struct(">dB")
-"""World to monitor, per transmission as it ends: its time and whether it collided;
-followed by the frame's bytes (the monitor's receiver on the air)."""
-HEARD_TOPIC = "embevo/air/heard"
 ASK_AGAIN = 0.5
 """Wall seconds after which an unanswered cue is sent again."""
-
-
-class Cue(IntEnum):
-    BEGIN = 1
-    FRAME = 2
-    TIMER = 3
-
-
-def cue_topic(robot_id: int) -> str:
-    return f"embevo/robot/{robot_id}/air"
-
-
-def answer_topic(robot_id: int) -> str:
-    return f"embevo/robot/{robot_id}/air-answer"
-
-
-@dataclass(frozen=True)
-class Answer:
-    """What a robot's radio did between two cues."""
-
-    seq: int
-    wake_at: float | None
-    finished: bool
-    sent: tuple[bytes, ...]
-
-    def pack(self) -> bytes:
-        wake = math.nan if self.wake_at is None else self.wake_at
-        parts = [ANSWER.pack(self.seq, wake, self.finished)]
-        parts += [LENGTH.pack(len(frame)) + frame for frame in self.sent]
-        return b"".join(parts)
-
-    @classmethod
-    def unpack(cls, data: bytes) -> Answer:
-        """The answer in `data`; a ValueError for anything that is not one, whole."""
-        if len(data) < ANSWER.size:
-            raise ValueError("too short for an answer")
-        seq, wake, finished = ANSWER.unpack_from(data)
-        if finished > 1 or math.isinf(wake):
-            raise ValueError("not an answer")
-        sent, at = [], ANSWER.size
-        while at < len(data):
-            if at + LENGTH.size > len(data):
-                raise ValueError("a frame's length is cut")
-            (n,) = LENGTH.unpack_from(data, at)
-            at += LENGTH.size
-            if n == 0 or at + n > len(data):
-                raise ValueError("a frame is cut")
-            sent.append(data[at:at + n])
-            at += n
-        return cls(seq, None if math.isnan(wake) else wake, bool(finished), tuple(sent))
-
-
-def new_client(name: str):
-    """An MQTT 5 paho client of this module's links."""
-    import paho.mqtt.client as mqtt
-
-    c = mqtt.Client(mqtt.CallbackAPIVersion.VERSION2, client_id=name, protocol=mqtt.MQTTv5)
-    c.reconnect_delay_set(min_delay=1, max_delay=2)
-    return c
 
 
 class LockstepRadio:
@@ -112,37 +39,22 @@ class LockstepRadio:
     back with its answer to the cue being served."""
 
     def __init__(self, node_id: int, broker: Broker) -> None:
-        self.node_id, self.broker = node_id, broker
+        self.node_id = node_id
         self.clock = 0.0
         self.dropped = 0
         self.inbox: queue.Queue[bytes] = queue.Queue()
         self._sent: list[bytes] = []
         self._seq = 0
         self._last: bytes | None = None
-        self._subscribed: queue.Queue[bool] = queue.Queue()
-        self.client = new_client(f"embevo-air-{node_id}-{id(self):x}")
-        self.client.on_connect = self._on_connect
-        self.client.on_subscribe = lambda *args: self._subscribed.put(True)
-        self.client.on_message = self._on_message
         self._lock = threading.Lock()
+        self.link = Link(f"air-{node_id}", broker, [cue_topic(node_id)], self._on_message)
 
     def open(self, timeout: float = 10.0) -> LockstepRadio:
-        connect(self.client, self.broker)
-        try:
-            self._subscribed.get(timeout=timeout)
-        except queue.Empty:
-            self.close()
-            raise BrokerError(f"the broker at {self.broker.url} did not answer") from None
+        self.link.open(timeout)
         return self
 
     def close(self) -> None:
-        self.client.disconnect()
-        self.client.loop_stop()
-
-    def _on_connect(self, client, userdata, flags, reason, properties) -> None:
-        if not reason.is_failure:
-            nodelay(client)
-            client.subscribe(cue_topic(self.node_id), qos=1)
+        self.link.close()
 
     # -- Transport -------------------------------------------------------------------
 
@@ -169,41 +81,38 @@ class LockstepRadio:
             begun |= self._serve(data, node, begin) == Cue.BEGIN
         return True
 
-    def _on_message(self, client, userdata, message) -> None:
-        data = bytes(message.payload)
+    def _on_message(self, topic: str, data: bytes) -> None:
         with self._lock:
-            again = (self._last is not None and len(data) >= CUE.size
-                     and CUE.unpack_from(data)[0] == self._seq)
+            again = self._last is not None and CueMessage.seq_of(data) == self._seq
             if again:
-                client.publish(answer_topic(self.node_id), self._last, qos=1)
+                self.link.publish(answer_topic(self.node_id), self._last)
         if not again:
             self.inbox.put(data)
 
     def _serve(self, data: bytes, node: Node, begin: Callable[[], None]) -> Cue | None:
         """Act on one cue and answer it; the cue's kind, None if it was dropped."""
-        if len(data) < CUE.size:
-            self.dropped += 1
-            return None
-        seq, kind, clock = CUE.unpack_from(data)
-        valid = kind in set(Cue) and math.isfinite(clock) and (
-            len(data) > CUE.size if kind == Cue.FRAME else len(data) == CUE.size)
-        if seq != self._seq + 1 or not valid:
+        seq = CueMessage.seq_of(data)
+        try:
+            cue = CueMessage.unpack(data)
+        except ValueError:
+            cue = None
+        if cue is None or seq != self._seq + 1:
             if seq != self._seq:
                 self.dropped += 1
             return None
-        self.clock = clock
-        if kind == Cue.BEGIN:
+        self.clock = cue.clock
+        if cue.kind == Cue.BEGIN:
             begin()
-        elif kind == Cue.FRAME:
-            node.on_frame(data[CUE.size:], clock)
+        elif cue.kind == Cue.FRAME:
+            node.on_frame(cue.frame, cue.clock)
         else:
-            node.on_timer(clock)
+            node.on_timer(cue.clock)
         sent, self._sent = self._sent, []
         answer = Answer(seq, node.wake_at, finished_of(node), tuple(sent)).pack()
         with self._lock:
             self._seq, self._last = seq, answer
-            self.client.publish(answer_topic(self.node_id), answer, qos=1)
-        return Cue(kind)
+            self.link.publish(answer_topic(self.node_id), answer)
+        return cue.kind
 
 
 def finished_of(node: Node) -> bool:
@@ -249,7 +158,7 @@ class RemoteNode:
 
     def _cue(self, kind: Cue, data: bytes) -> None:
         self._seq += 1
-        cue = CUE.pack(self._seq, kind, self.medium.clock) + data
+        cue = CueMessage(self._seq, kind, self.medium.clock, data).pack()
         deadline = time.monotonic() + self.silence
         while time.monotonic() < deadline:
             self._publish(cue_topic(self.node_id), cue)

@@ -17,58 +17,22 @@ control does both).
 
 from __future__ import annotations
 
-import contextlib
 import queue
-import socket
 import threading
 import time
-import urllib.parse
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
 from embevo.radio.frames import Channel
+from embevo.radio.link import Broker, Link
 from embevo.radio.medium import flip_bits
 from embevo.radio.transport import Node
+from embevo.radio.wire import RADIO
 
-TOPIC = "embevo/radio"
-"""The shared channel: every robot publishes and subscribes here."""
 IDLE_POLL = 0.05
 """Longest wall-clock wait of the radio loop when a node asks for no wake-up."""
-
-
-class BrokerError(ValueError):
-    """A broker address that cannot be used; the message is one line."""
-
-
-@dataclass(frozen=True)
-class Broker:
-    """Where the broker listens."""
-
-    host: str = "127.0.0.1"
-    port: int = 1883
-
-    @classmethod
-    def parse(cls, url: str) -> Broker:
-        """`mqtt://HOST:PORT` (or `HOST:PORT`) as a Broker; anything else is a BrokerError."""
-        expected = f"broker {url!r}: expected mqtt://HOST:PORT (port 1..65535)"
-        try:
-            parsed = urllib.parse.urlsplit(url if "://" in url else f"mqtt://{url}")
-            port = 1883 if parsed.port is None else parsed.port
-        except ValueError:
-            raise BrokerError(expected) from None
-        if parsed.username is not None or parsed.password is not None:
-            raise BrokerError(f"broker {url!r}: a user name or password in the address is not "
-                              "supported (embevo talks to a broker without credentials)")
-        if parsed.scheme != "mqtt" or not parsed.hostname or not 0 < port < 65536 \
-                or parsed.path not in ("", "/") or parsed.query or parsed.fragment:
-            raise BrokerError(expected)
-        return cls(parsed.hostname, port)
-
-    @property
-    def url(self) -> str:
-        return f"mqtt://{self.host}:{self.port}"
 
 
 @dataclass(frozen=True)
@@ -88,13 +52,12 @@ class LinkFaults:
 @dataclass
 class LinkCounters:
     """What this radio did: frames published and received, and those the injected
-    faults lost or damaged; `reconnects` counts the broker coming back."""
+    faults lost or damaged (the broker coming back is counted by its link)."""
 
     sent: int = 0
     received: int = 0
     lost: int = 0
     damaged: int = 0
-    reconnects: int = 0
 
 
 class MqttRadio:
@@ -103,12 +66,10 @@ class MqttRadio:
 
     def __init__(self, node_id: int, broker: Broker, channel: Channel = Channel(),
                  time_scale: float = 1.0, faults: LinkFaults = LinkFaults(),
-                 rng: np.random.Generator | None = None, topic: str = TOPIC,
+                 rng: np.random.Generator | None = None, topic: str = RADIO,
                  epoch: float | None = None) -> None:
         if time_scale <= 0:
             raise ValueError(f"time scale must be positive, got {time_scale}")
-        import paho.mqtt.client as mqtt
-
         self.node_id, self.broker, self.channel = node_id, broker, channel
         self.time_scale, self.faults, self.topic = time_scale, faults, topic
         self.rng = rng if rng is not None else np.random.default_rng(node_id)
@@ -118,51 +79,17 @@ class MqttRadio:
         self._busy_until = 0.0
         self._outbox: list[tuple[float, bytes]] = []
         self._lock = threading.Lock()
-        self.connected = threading.Event()
-        self.client = mqtt.Client(mqtt.CallbackAPIVersion.VERSION2,
-                                  client_id=f"embevo-radio-{node_id}-{id(self):x}",
-                                  protocol=mqtt.MQTTv5)
-        self.client.on_connect = self._on_connect
-        self.client.on_disconnect = self._on_disconnect
-        self.client.on_message = self._on_message
-        self.client.on_subscribe = self._on_subscribe
-        self.client.reconnect_delay_set(min_delay=1, max_delay=2)
-        self._ever_connected = False
-
-    # -- the link --------------------------------------------------------------------
+        self.link = Link(f"radio-{node_id}", broker, [topic],
+                         lambda topic, data: self.inbox.put((data, self.now())),
+                         qos=0, no_local=True)
 
     def open(self, timeout: float = 10.0) -> MqttRadio:
         """Connect and subscribe; returns once the channel is heard (or raises)."""
-        connect(self.client, self.broker)
-        if not self.connected.wait(timeout):
-            self.close()
-            raise BrokerError(f"the broker at {self.broker.url} did not answer in {timeout} s")
+        self.link.open(timeout)
         return self
 
     def close(self) -> None:
-        self.client.disconnect()
-        self.client.loop_stop()
-
-    def _on_connect(self, client, userdata, flags, reason, properties) -> None:
-        from paho.mqtt.subscribeoptions import SubscribeOptions
-
-        if reason.is_failure:
-            return
-        nodelay(client)
-        client.subscribe(self.topic, options=SubscribeOptions(qos=0, noLocal=True))
-        if self._ever_connected:
-            self.counters.reconnects += 1
-        self._ever_connected = True
-
-    def _on_subscribe(self, client, userdata, mid, reasons, properties) -> None:
-        if not any(reason.is_failure for reason in reasons):
-            self.connected.set()  # the channel is heard from now on
-
-    def _on_disconnect(self, client, userdata, flags, reason, properties) -> None:
-        self.connected.clear()
-
-    def _on_message(self, client, userdata, message) -> None:
-        self.inbox.put((bytes(message.payload), self.now()))
+        self.link.close()
 
     # -- Transport -------------------------------------------------------------------
 
@@ -194,8 +121,8 @@ class MqttRadio:
             due = [data for end, data in self._outbox if end <= now]
             self._outbox = [(end, data) for end, data in self._outbox if end > now]
         for data in due:
-            if self.connected.is_set():
-                self.client.publish(self.topic, data, qos=0)
+            if self.link.connected.is_set():
+                self.link.publish(self.topic, data, qos=0)
                 self.counters.sent += 1
 
     def receive(self, timeout: float) -> tuple[bytes, float] | None:
@@ -214,44 +141,6 @@ class MqttRadio:
             self.counters.damaged += 1
             data = flip_bits(data, self.rng)
         return data, when
-
-
-def nodelay(client) -> None:
-    """No Nagle on the client's socket: a frame is a few bytes, and waiting to batch them
-    would delay each by tens of milliseconds, more than a slot's margin."""
-    sock = client.socket()
-    if sock is not None:
-        with contextlib.suppress(OSError):
-            sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-
-
-def connect(client, broker: Broker) -> None:
-    """Connect `client` to `broker` (no Nagle) and start its network loop; a BrokerError
-    naming the broker when nothing answers there."""
-    try:
-        client.connect(broker.host, broker.port, keepalive=10)
-        nodelay(client)
-    except OSError as error:
-        raise BrokerError(f"no broker at {broker.url}: {error.strerror or error}") from None
-    client.loop_start()
-
-
-def probe(broker: Broker, timeout: float = 5.0) -> None:
-    """A BrokerError, one line, unless an MQTT broker at `broker` accepts a connection
-    within `timeout` seconds (a listener that never speaks MQTT included)."""
-    import paho.mqtt.client as mqtt
-
-    answered = threading.Event()
-    client = mqtt.Client(mqtt.CallbackAPIVersion.VERSION2, protocol=mqtt.MQTTv5)
-    client.on_connect = lambda c, u, f, reason, p: (not reason.is_failure) and answered.set()
-    try:
-        client.connect_async(broker.host, broker.port, keepalive=10)
-        client.loop_start()
-        if not answered.wait(timeout):
-            raise BrokerError(f"no MQTT broker answered at {broker.url} within {timeout:g} s")
-    finally:
-        client.disconnect()
-        client.loop_stop()
 
 
 def drive(node: Node, radio: MqttRadio, until: Callable[[], bool], deadline: float) -> float:

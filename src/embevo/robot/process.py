@@ -17,125 +17,53 @@ from __future__ import annotations
 import argparse
 import json
 import queue
-import struct
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import numpy as np
-import paho.mqtt.client as mqtt
 
 from embevo.commands import TRAVEL_COMMANDS
-from embevo.fitness import COMMAND_SET_FIELDS, FitnessRules
+from embevo.fitness import FitnessRules
 from embevo.genome import PER_FULL_SPEED
-from embevo.radio.frames import Channel
+from embevo.radio.birth import Birth, bit_string, bits_of
+from embevo.radio.link import Broker, Link
 from embevo.radio.lockstep import LockstepRadio
-from embevo.radio.mqtt import (
-    Broker,
-    BrokerError,
-    LinkFaults,
-    MqttRadio,
-    connect,
-    drive,
-    nodelay,
-)
+from embevo.radio.mqtt import LinkFaults, MqttRadio, drive
 from embevo.radio.transport import Transport
-from embevo.ramnet import NetworkSpec
+from embevo.radio.wire import EVENTS, NONE, Motors, Senses, motors_topic, senses_topic, status_topic
 from embevo.robot.evolution import MatingRules
 from embevo.robot.robot import Robot
 from embevo.robot.supervisor import Supervisor
 from embevo.seeding import generator
 from embevo.selection import make_strategy
 
-SENSES = struct.Struct(">IHBBBd")
-"""World to robot, each control period: step, sensor code, the command the motors
-executed in the last period (NONE before the first), whether the bumper hit something
-then, whether the working season is over, and (then) the wall-clock time its mating
-season begins."""
-MOTORS = struct.Struct(">IB")
-"""Robot to world: step, navigation command."""
-NONE = 0xFF
-ROOT = "embevo"
 HELLO_EVERY = 1.0
 """Seconds between a waiting robot's `ready` reports."""
 
 
-def senses_topic(robot_id: int) -> str:
-    return f"{ROOT}/robot/{robot_id}/senses"
-
-
-def motors_topic(robot_id: int) -> str:
-    return f"{ROOT}/robot/{robot_id}/motors"
-
-
-def status_topic(robot_id: int) -> str:
-    return f"{ROOT}/robot/{robot_id}/status"
-
-
-EVENTS = f"{ROOT}/world/events"
-"""The world's announcements to every process: the run's end."""
-
-
-@dataclass(frozen=True)
-class Senses:
-    step: int
-    code: int
-    executed: int
-    collided: bool
-    last: bool
-    mating_at: float
-
-    @classmethod
-    def unpack(cls, data: bytes) -> Senses:
-        step, code, executed, collided, last, at = SENSES.unpack(data)
-        return cls(step, code, executed, bool(collided), bool(last), at)
-
-    def pack(self) -> bytes:
-        return SENSES.pack(self.step, self.code, self.executed, self.collided, self.last,
-                           self.mating_at)
-
-
 class BodyLink:
-    """The robot's sensors, bumper and motors as topics on the broker."""
+    """The robot's sensors, bumper and motors as topics on the broker: its senses in
+    `inbox` (None when the world ends the run)."""
 
     def __init__(self, robot_id: int, broker: Broker) -> None:
-        self.robot_id, self.broker = robot_id, broker
+        self.robot_id = robot_id
         self.inbox: queue.Queue[bytes | None] = queue.Queue()
-        self.ready = queue.Queue()
-        self.client = mqtt.Client(mqtt.CallbackAPIVersion.VERSION2,
-                                  client_id=f"embevo-body-{robot_id}-{id(self):x}",
-                                  protocol=mqtt.MQTTv5)
-        self.client.on_connect = self._on_connect
-        self.client.on_subscribe = lambda *args: self.ready.put(True)
-        self.client.on_message = self._on_message
-        self.client.reconnect_delay_set(min_delay=1, max_delay=2)
+        self.link = Link(f"body-{robot_id}", broker, [senses_topic(robot_id), EVENTS],
+                         lambda topic, data: self.inbox.put(None if topic == EVENTS else data))
 
     def open(self, timeout: float = 10.0) -> BodyLink:
-        connect(self.client, self.broker)
-        try:
-            self.ready.get(timeout=timeout)
-        except queue.Empty:
-            raise BrokerError(f"the broker at {self.broker.url} did not answer") from None
+        self.link.open(timeout)
         return self
 
     def close(self) -> None:
-        self.client.disconnect()
-        self.client.loop_stop()
-
-    def _on_connect(self, client, userdata, flags, reason, properties) -> None:
-        if not reason.is_failure:
-            nodelay(client)
-            client.subscribe([(senses_topic(self.robot_id), 1), (EVENTS, 1)])
-
-    def _on_message(self, client, userdata, message) -> None:
-        self.inbox.put(None if message.topic == EVENTS else bytes(message.payload))
+        self.link.close()
 
     def command(self, step: int, command: int) -> None:
-        self.client.publish(motors_topic(self.robot_id), MOTORS.pack(step, command), qos=1)
+        self.link.publish(motors_topic(self.robot_id), Motors(step, command).pack())
 
     def report(self, **status: object) -> None:
-        self.client.publish(status_topic(self.robot_id), json.dumps(status), qos=1)
+        self.link.publish(status_topic(self.robot_id), json.dumps(status))
 
 
 def moving(robot: Robot, executed: int) -> bool:
@@ -173,7 +101,7 @@ def working_season(robot: Robot, body: BodyLink, supervisor: Supervisor, idle: f
             return None
         try:
             senses = Senses.unpack(data)
-        except struct.error:
+        except ValueError:
             continue
         if senses.step <= last_step:
             if senses.step == last_step and not senses.last:
@@ -190,38 +118,20 @@ def working_season(robot: Robot, body: BodyLink, supervisor: Supervisor, idle: f
         body.command(senses.step, last_command)
 
 
-def robot_from_birth(birth: dict, transport: Transport) -> Robot:
-    """The robot a birth record (`experiment.processes.robot_birth`) describes, on the
-    radio `transport`: its id, network and connectivity, its first chromosome, the
-    mating rules its population agreed on, and the path of its own random stream."""
-    spec = NetworkSpec(**birth["network"])
-    m = birth["mating"]
+def robot_from_birth(birth: Birth, transport: Transport) -> Robot:
+    """The robot a birth record describes, on the radio `transport`."""
+    m = birth.mating
     rules = MatingRules(
-        robots=m["robots"], strategy=make_strategy(m["selection"], **m["selection_params"]),
-        mutation_rate=m["mutation_rate"], evolvable=bits_of(m["evolvable"]).astype(bool),
-        back_mutation=m["back_mutation"], back_mutation_keeps_rate=m["keeps_rate"],
-        shared_seed=m["shared_seed"],
-        channel=Channel(bit_rate=m["bit_rate"], bits_per_byte=m["bits_per_byte"]))
-    return Robot(birth["robot"], spec, np.array(birth["connectivity"], dtype=np.int64), rules,
-                 bits_of(birth["chromosome"]), transport, generator(*birth["rng_path"]),
-                 speeds_evolved=birth["speeds_evolved"])
+        robots=m.robots, strategy=make_strategy(m.selection, **m.selection_params),
+        mutation_rate=m.mutation_rate, evolvable=bits_of(m.evolvable).astype(bool),
+        back_mutation=m.back_mutation, back_mutation_keeps_rate=m.keeps_rate,
+        shared_seed=m.shared_seed, channel=m.channel)
+    return Robot(birth.robot, birth.network, np.array(birth.connectivity, dtype=np.int64),
+                 rules, bits_of(birth.chromosome), transport, generator(*birth.rng_path),
+                 speeds_evolved=birth.speeds_evolved)
 
 
-def fitness_rules_of(birth: dict) -> FitnessRules:
-    data = dict(birth["fitness"])
-    for name in COMMAND_SET_FIELDS:
-        data[name] = frozenset(data[name])
-    return FitnessRules(**data)
-
-
-def bits_of(text: str) -> np.ndarray:
-    """A bit string ("0110...") as a uint8 array; a ValueError for anything else."""
-    if not set(text) <= {"0", "1"}:
-        raise ValueError("a bit string holds only 0 and 1")
-    return np.frombuffer(text.encode(), dtype=np.uint8) - ord("0")
-
-
-def live(birth: dict, broker: Broker, epoch: float | None, time_scale: float,
+def live(birth: Birth, broker: Broker, epoch: float | None, time_scale: float,
          faults: LinkFaults | None = None, lockstep: bool = True) -> int:
     """Be born from `birth`, open the radio and the body link on `broker`, and live until
     the world ends the run; the generations lived. In lock-step the radio is a node of
@@ -229,18 +139,15 @@ def live(birth: dict, broker: Broker, epoch: float | None, time_scale: float,
     wall clock (with `faults` on what it receives)."""
     radio: MqttRadio | LockstepRadio
     if lockstep:
-        radio = LockstepRadio(birth["robot"], broker).open()
+        radio = LockstepRadio(birth.robot, broker).open()
     else:
-        radio_faults = faults or LinkFaults(birth["radio"]["loss"],
-                                            birth["radio"]["corruption"])
-        radio = MqttRadio(birth["robot"], broker,
-                          Channel(bit_rate=birth["mating"]["bit_rate"]), time_scale,
-                          radio_faults, generator(*birth["link_rng_path"]),
+        radio = MqttRadio(birth.robot, broker, birth.mating.channel, time_scale,
+                          faults or birth.radio, generator(*birth.link_rng_path),
                           epoch=epoch).open()
-    body = BodyLink(birth["robot"], broker).open()
+    body = BodyLink(birth.robot, broker).open()
     try:
-        return run_robot(robot_from_birth(birth, radio), radio, body, fitness_rules_of(birth),
-                         birth["step_seconds"])
+        return run_robot(robot_from_birth(birth, radio), radio, body, birth.fitness,
+                         birth.step_seconds)
     finally:
         body.close()
         radio.close()
@@ -260,13 +167,13 @@ def main(argv: list[str] | None = None) -> None:
                              "not on the world's air in lock-step")
     args = parser.parse_args(argv)
     try:
-        with open(args.birth, encoding="utf-8") as file:
-            birth = json.load(file)
+        with open(args.birth, "rb") as file:
+            birth = Birth.from_json(file.read())
         if args.time_scale <= 0:
             raise ValueError(f"--time-scale must be positive, got {args.time_scale}")
         live(birth, Broker.parse(args.broker), args.epoch, args.time_scale,
              lockstep=not args.real_time)
-    except (OSError, ValueError, KeyError, TypeError) as error:
+    except (OSError, ValueError) as error:
         sys.stderr.write(f"error: {args.birth}: {error}\n")
         raise SystemExit(2) from None
 
@@ -300,7 +207,7 @@ def run_robot(robot: Robot, radio: MqttRadio | LockstepRadio, body: BodyLink,
         end = working_season(robot, body, supervisor, idle, hello)
         if end is None:
             return generation
-        evaluated = "".join(map(str, robot.chromosome.tolist()))
+        evaluated = bit_string(robot.chromosome)
         if not mating_season(robot, radio, end, generation, supervisor.fitness, idle) \
                 or not control.outcomes:
             return generation
@@ -308,8 +215,7 @@ def run_robot(robot: Robot, radio: MqttRadio | LockstepRadio, body: BodyLink,
         body.report(event="mated", generation=generation, fitness=outcome.fitness,
                     score=outcome.score, role=outcome.role, partner=outcome.partner,
                     chromosome=evaluated,
-                    mask="" if control.marked is None else
-                    "".join(map(str, control.marked.astype(int).tolist())),
+                    mask="" if control.marked is None else bit_string(control.marked),
                     damaged=control.counters.damaged,
                     dropped=getattr(radio, "dropped", 0))
         control.outcomes.clear()

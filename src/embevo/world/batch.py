@@ -17,7 +17,7 @@ from embevo.commands import COMMAND_COUNT
 from embevo.fitness import COMMAND_STEPS, FITNESS, STATE_FIELDS, FitnessRules, new_state
 from embevo.genome import SPEED_LEVEL_VELOCITY
 from embevo.ramnet import CODE_COUNT, UNSEEN, Networks, adder_words
-from embevo.seeding import child, generator, seed_sequence
+from embevo.seeding import ArenaStream, child, generator, seed_sequence
 from embevo.world.arena import Arena
 from embevo.world.body import Body, SensorModel
 from embevo.world.clearance import clearance_field
@@ -135,8 +135,8 @@ class BatchWorld:
         self._params = rules.params(step_seconds)
         noise_seeds, self._placement = [], []
         for ss in arena_seeds(seed, arenas):
-            noise_seeds.append(child(ss, 0).generate_state(1, np.uint64)[0])
-            self._placement.append(generator(ss, 1))
+            noise_seeds.append(child(ss, ArenaStream.NOISE).generate_state(1, np.uint64)[0])
+            self._placement.append(generator(ss, ArenaStream.PLACEMENT))
         self.seeds = np.array(noise_seeds, dtype=np.uint64)
         self.pose = np.stack([start_poses(arena, robots, body.radius, rng)
                               for rng in self._placement])

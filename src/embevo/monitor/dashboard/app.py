@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from starlette.applications import Starlette
@@ -81,45 +81,66 @@ def create_app(folder: Path, hosts: Sequence[str] = LOOPBACK_NAMES) -> Starlette
     another site that points its own name at this address (DNS rebinding) gets 400."""
     folder = Path(folder)
     open_store = store_opener(folder)
-    kind = folder_kind(folder)
+    api = Answers(open_store)
 
-    @contextlib.contextmanager
-    def reading() -> Iterator[Records]:
-        store = open_store()
+    async def page(request: Request) -> Response:
+        return FileResponse(STATIC / "index.html")
+
+    if folder_kind(folder) == "run":
+        routes = [Route("/api/summary", api.endpoint(views.run_summary)),
+                  Route("/api/generations",
+                        api.endpoint(_generations, "replicate", "start", "stop")),
+                  Route("/api/season", api.endpoint(views.season, "replicate", "generation")),
+                  Route("/api/mating", api.endpoint(views.mating, "replicate", "generation")),
+                  Route("/api/robot",
+                        api.endpoint(views.robot, "replicate", "generation", "robot")),
+                  WebSocketRoute("/api/live", api.live)]
+    else:
+        routes = [Route("/api/summary", api.endpoint(views.sweep_summary))]
+    app = Starlette(routes=[Route("/", page), *routes,
+                            Mount("/static", StaticFiles(directory=STATIC), name="static")],
+                    middleware=[Middleware(SecurityHeaders),
+                                Middleware(TrustedHostMiddleware, allowed_hosts=list(hosts))])
+    app.state.open_store, app.state.folder = open_store, folder
+    return app
+
+
+class Answers:
+    """The API on one folder's store: each answer opens the store read-only for itself
+    alone, in the worker thread that reads it (a SQLite connection stays in its thread),
+    and closes it after."""
+
+    def __init__(self, open_store: Callable[[], Records]) -> None:
+        self.open_store = open_store
+
+    def within(self, read: Callable[..., dict | None], *args: int) -> dict | None:
+        """`read(store, *args)` on a store opened for this call alone."""
+        store = self.open_store()
         try:
-            yield store
+            return read(store, *args)
         finally:
             store.close()
 
-    def within(read: Callable[..., dict | None], *args: int) -> dict | None:
-        """`read(store, *args)` on a store opened for this call alone (in the worker
-        thread that reads it: a SQLite connection stays in its thread)."""
-        with reading() as store:
-            return read(store, *args)
-
-    def news(store: Records, replicate: int, sent: int) -> dict | None:
-        done = views.generations_done(store, replicate)
-        return views.generations(store, replicate, sent, done) if done > sent else None
-
-    def answer(read: Callable[..., dict], *names: str) -> Callable:
-        async def endpoint(request: Request) -> Response:
+    def endpoint(self, read: Callable[..., dict], *names: str) -> Callable:
+        """A route answering `read(store, *those query integers)` as JSON: 400 for a bad
+        integer, 404 for what the records do not hold, 503 for a store that cannot be
+        read just now."""
+        async def answer(request: Request) -> Response:
             try:
                 args = [integer(request, name) for name in names]
             except ValueError as error:
                 return JSONResponse({"error": str(error)}, status_code=400)
             try:
-                body = await asyncio.to_thread(within, read, *args)
+                body = await asyncio.to_thread(self.within, read, *args)
             except views.NotFound as error:
                 return JSONResponse({"error": str(error)}, status_code=404)
             except StoreError as error:
                 return JSONResponse({"error": str(error)}, status_code=503)
             return JSONResponse(body)
-        return endpoint
+        return answer
 
-    async def page(request: Request) -> Response:
-        return FileResponse(STATIC / "index.html")
-
-    async def live(socket: WebSocket) -> None:
+    async def live(self, socket: WebSocket) -> None:
+        """Push each new page of generations of one replicate as the run records it."""
         await socket.accept()
         try:
             replicate = whole("replicate", socket.query_params.get("replicate", "0"))
@@ -131,7 +152,7 @@ def create_app(folder: Path, hosts: Sequence[str] = LOOPBACK_NAMES) -> Starlette
         try:
             while not closed.done():
                 try:
-                    page = await asyncio.to_thread(within, news, replicate, sent)
+                    page = await asyncio.to_thread(self.within, news, replicate, sent)
                 except StoreError:
                     page = None  # the writer is switching journal modes as it closes
                 if page is not None and not closed.done():
@@ -143,21 +164,11 @@ def create_app(folder: Path, hosts: Sequence[str] = LOOPBACK_NAMES) -> Starlette
         finally:
             closed.cancel()
 
-    if kind == "run":
-        api = [Route("/api/summary", answer(views.run_summary)),
-               Route("/api/generations", answer(_generations, "replicate", "start", "stop")),
-               Route("/api/season", answer(views.season, "replicate", "generation")),
-               Route("/api/mating", answer(views.mating, "replicate", "generation")),
-               Route("/api/robot", answer(views.robot, "replicate", "generation", "robot")),
-               WebSocketRoute("/api/live", live)]
-    else:
-        api = [Route("/api/summary", answer(views.sweep_summary))]
-    app = Starlette(routes=[Route("/", page), *api,
-                            Mount("/static", StaticFiles(directory=STATIC), name="static")],
-                    middleware=[Middleware(SecurityHeaders),
-                                Middleware(TrustedHostMiddleware, allowed_hosts=list(hosts))])
-    app.state.open_store, app.state.folder = open_store, folder
-    return app
+
+def news(store: Records, replicate: int, sent: int) -> dict | None:
+    """The generations of `replicate` recorded after the first `sent`; None if none."""
+    done = views.generations_done(store, replicate)
+    return views.generations(store, replicate, sent, done) if done > sent else None
 
 
 class SecurityHeaders:

@@ -15,17 +15,16 @@ import warnings
 import numpy as np
 
 from embevo.commands import Command
-from embevo.experiment.config import parse_config
-from embevo.experiment.runner import network_spec, replicate_connectivity
 from embevo.fitness import COMMAND_NAMES
 from embevo.genome import ChromosomeLayout, decode, network_genes
 from embevo.monitor.navigation import replicate_navigation, thresholds_of
 from embevo.monitor.plots import caption, stored_arena
+from embevo.monitor.records import COMMAND_COLUMNS
 from embevo.monitor.stats import rules_maximum
-from embevo.monitor.store import COMMAND_COLUMNS, Store
+from embevo.monitor.store import Store, StoreError
 from embevo.monitor.sweep_store import SweepStore
 from embevo.radio.frames import Channel
-from embevo.ramnet import compile_tables
+from embevo.ramnet import NetworkSpec, compile_tables, replicate_connectivity
 from embevo.world.arena import box_corners
 from embevo.world.body import Body, SensorModel
 from embevo.world.exploration import COVER_CELL
@@ -202,6 +201,18 @@ def mating(store: Store, replicate: int, generation: int) -> dict:
                       for r, role, p, f in pairs]}
 
 
+def network_of(config: dict, store: Store) -> tuple[NetworkSpec, bool, int]:
+    """The network's size, whether speeds are evolved, and the experiment seed, as a
+    stored config gives them."""
+    try:
+        n = config["network"]
+        spec = NetworkSpec(groups=int(n["groups"]), neurons=int(n["neurons"]),
+                           inputs=int(n["inputs"]))
+        return spec, "speeds" in config["evolution"]["regions"], int(config["experiment"]["seed"])
+    except (KeyError, TypeError, ValueError):
+        raise StoreError(f"{store.path}: its stored config is damaged") from None
+
+
 def robot(store: Store, replicate: int, generation: int, number: int) -> dict:
     """One robot's chromosome in one generation (the one its working season ran), what it
     configures (enabled sensors, speed levels) and its command table in brief: the share
@@ -216,16 +227,17 @@ def robot(store: Store, replicate: int, generation: int, number: int) -> dict:
         raise NotFound(f"no robot {number} in replicate {replicate}, generation "
                        f"{generation + 1}")
     chromosome, role, partner, fitness, distance, collisions, coverage, loops, *steps = rows[0]
-    config = parse_config(store.config_data(), f"{store.path} (the stored config)")
-    spec = network_spec(config)
+    spec, speeds_evolved, seed = network_of(store.config_data(), store)
     layout = ChromosomeLayout(spec.total_bits)
     bits = np.frombuffer(bytes(chromosome), dtype=np.uint8)
     if len(bits) != layout.length:
         raise NotFound(f"robot {number}'s chromosome in generation {generation + 1} has "
                        f"{len(bits)} bits, not {layout.length}: damaged records")
-    phenotype = decode(bits, speeds_evolved="speeds" in config.evolution.regions)
-    table = compile_tables(spec, replicate_connectivity(config, replicate),
-                           network_genes(bits, layout))
+    phenotype = decode(bits, speeds_evolved=speeds_evolved)
+    connectivity = store.connectivity(replicate)
+    if connectivity is None:  # a store from before runs kept it: drawn again, as the run did
+        connectivity = replicate_connectivity(spec, seed, replicate)
+    table = compile_tables(spec, connectivity, network_genes(bits, layout))
     shares = np.bincount(table, minlength=len(Command)) / len(table)
     periods = max(1, sum(steps))
     return {"replicate": replicate, "generation": generation, "robot": number,
