@@ -14,14 +14,23 @@ from __future__ import annotations
 import functools
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from enum import StrEnum
 from types import MappingProxyType
-from typing import Literal
 
 import numpy as np
 
 from embevo.seeding import generator
 
-RoleKind = Literal["survive", "mate", "copy"]
+
+class RoleKind(StrEnum):
+    """What a robot does in a mating season: survives as it is, mates with a partner,
+    becomes a mutated copy of one, or keeps its chromosome (having missed a call it
+    needed). The records add "dead" (`monitor.records.DEAD`)."""
+
+    SURVIVE = "survive"
+    MATE = "mate"
+    COPY = "copy"
+    KEEP = "keep"
 
 
 @dataclass(frozen=True)
@@ -41,7 +50,7 @@ def fittest(scores: np.ndarray) -> int:
 
 
 def _everyone_with(best: int, count: int, kind: RoleKind) -> BreedingPlan:
-    return tuple(Role("survive") if i == best else Role(kind, best) for i in range(count))
+    return tuple(Role(RoleKind.SURVIVE) if i == best else Role(kind, best) for i in range(count))
 
 
 @dataclass(frozen=True)
@@ -56,7 +65,7 @@ class Elitist:
     def plan(
         self, fitness: np.ndarray, scores: np.ndarray, rng: np.random.Generator
     ) -> BreedingPlan:
-        return _everyone_with(fittest(scores), len(scores), "mate")
+        return _everyone_with(fittest(scores), len(scores), RoleKind.MATE)
 
 
 @dataclass(frozen=True)
@@ -84,7 +93,8 @@ class Inheritance:
         best = fittest(scores)
         fitness = np.asarray(fitness, dtype=float)
         return tuple(
-            Role("mate", best) if i != best and fitness[i] < fitness[best] else Role("survive")
+            Role(RoleKind.MATE, best) if i != best and fitness[i] < fitness[best]
+            else Role(RoleKind.SURVIVE)
             for i in range(len(fitness))
         )
 
@@ -101,7 +111,7 @@ class Asexual:
     def plan(
         self, fitness: np.ndarray, scores: np.ndarray, rng: np.random.Generator
     ) -> BreedingPlan:
-        return _everyone_with(fittest(scores), len(scores), "copy")
+        return _everyone_with(fittest(scores), len(scores), RoleKind.COPY)
 
 
 @dataclass(frozen=True)
@@ -128,10 +138,10 @@ class Tournament:
         for i in range(len(scores)):
             others = np.array([k for k in range(len(scores)) if k != i])
             if i == best or len(others) == 0:
-                roles.append(Role("survive"))
+                roles.append(Role(RoleKind.SURVIVE))
                 continue
             entrants = np.sort(rng.choice(others, size=min(self.size, len(others)), replace=False))
-            roles.append(Role("mate", int(entrants[fittest(scores[entrants])])))
+            roles.append(Role(RoleKind.MATE, int(entrants[fittest(scores[entrants])])))
         return tuple(roles)
 
 
@@ -155,10 +165,10 @@ class Roulette:
         for i in range(len(scores)):
             others = np.array([k for k in range(len(scores)) if k != i])
             if i == best or len(others) == 0:
-                roles.append(Role("survive"))
+                roles.append(Role(RoleKind.SURVIVE))
                 continue
             p = weights[others] / weights[others].sum()
-            roles.append(Role("mate", int(rng.choice(others, p=p))))
+            roles.append(Role(RoleKind.MATE, int(rng.choice(others, p=p))))
         return tuple(roles)
 
 

@@ -101,8 +101,8 @@ def carry_out_watched(active: Run, host: str, port: int) -> None:
     server = open_dashboard(target, host, port, active).start()
     log(f"dashboard: {server.url}")
     carry_out(active)
-    log(f"dashboard: {server.url} shows the finished run; Ctrl-C stops it")
-    try:
+    try:  # entered before the line that invites Ctrl-C, which may come at once
+        log(f"dashboard: {server.url} shows the finished run; Ctrl-C stops it")
         while True:
             time.sleep(3600)
     except KeyboardInterrupt:

@@ -25,6 +25,7 @@ from embevo.experiment.config import Config, ConfigError, parse_config
 from embevo.experiment.mating import run_mating_season
 from embevo.genome import ChromosomeLayout, network_genes
 from embevo.monitor.records import (
+    DEAD,
     FrameRecord,
     RobotRecord,
     SeasonRecord,
@@ -329,7 +330,7 @@ class Run:
             rows.append(RobotRecord(
                 b, g, robot.robot_id, fitness[robot.robot_id],
                 outcome.score if outcome else float(control.score),
-                outcome.role if outcome else "dead",
+                outcome.role if outcome else DEAD,
                 outcome.partner if outcome else None,
                 pack_bits(chromosome), pack_bits(control.marked),
                 int(season.collisions[k, i]), float(season.distance[k, i]),

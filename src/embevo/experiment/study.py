@@ -51,68 +51,86 @@ class Variant(_Strict):
     """The presets this variant applies to (all by default)."""
 
 
-class StudyFile(_Strict):
-    """A sweep as a reviewable TOML file: `[sweep]`, `[grid]` (a product of values) and
-    `[[variants]]` (named sets of values, one at a time)."""
+class Study(_Strict):
+    """What a sweep runs, one type wherever it comes from (a study file, the command line,
+    a sweep's store): `[sweep]` (name, presets, replicates, and generations and seed for
+    every point), `[grid]` (config field paths and their values, a product) and
+    `[[variants]]` (named sets of values, one at a time). Validated whole on creation."""
 
     sweep: SweepSection
     grid: dict[str, Annotated[list, Field(min_length=1)]] = {}
     variants: list[Variant] = []
 
+    @classmethod
+    def of(cls, name: str, presets: Sequence[str], grid: Sequence[tuple[str, Sequence]],
+           replicates: int, generations: int | None = None, seed: int | None = None,
+           variants: Sequence[Variant] = ()) -> Study:
+        """A study from its parts (a SweepError naming what is wrong); a grid path given
+        twice is refused."""
+        paths = [path for path, _ in grid]
+        if len(set(paths)) != len(paths):
+            raise SweepError(f"a grid path is given twice: {', '.join(paths)}")
+        section = {"name": name, "presets": list(presets), "replicates": replicates,
+                   "generations": generations, "seed": seed}
+        return study_from_data({"sweep": section, "grid": {p: list(v) for p, v in grid},
+                                "variants": [v.model_dump() for v in variants]}, "the sweep")
 
-@dataclass(frozen=True)
-class SweepSpec:
-    """What a sweep runs: presets (names or config paths), grid, replicates."""
+    @property
+    def name(self) -> str:
+        return self.sweep.name
 
-    name: str
-    presets: tuple[str, ...]
-    grid: tuple[tuple[str, tuple[object, ...]], ...]
-    replicates: int
-    generations: int | None = None
-    seed: int | None = None
-    variants: tuple[tuple[str, tuple[tuple[str, object], ...], tuple[str, ...]], ...] = ()
-    """(name, settings, presets it applies to or () for all)."""
+    @property
+    def presets(self) -> list[str]:
+        return self.sweep.presets
+
+    @property
+    def replicates(self) -> int:
+        return self.sweep.replicates
+
+    @property
+    def generations(self) -> int | None:
+        return self.sweep.generations
+
+    @property
+    def seed(self) -> int | None:
+        return self.sweep.seed
 
     def as_data(self) -> dict:
-        data: dict = {"sweep": {"name": self.name, "presets": list(self.presets),
-                                "replicates": self.replicates},
-                      "grid": {path: list(values) for path, values in self.grid},
-                      "variants": [{"name": name, "set": dict(values),
-                                    **({"presets": list(only)} if only else {})}
-                                   for name, values, only in self.variants]}
-        for key in ("generations", "seed"):
-            if getattr(self, key) is not None:
-                data["sweep"][key] = getattr(self, key)
-        return data
+        """The study as a study file holds it (what `sweep.toml` and the store keep)."""
+        return self.model_dump(exclude_none=True)
 
 
-def study_from_data(data: dict, source: str, folder: Path | None = None) -> SweepSpec:
-    """The sweep of a parsed study file; config paths in it are taken from `folder`."""
+def study_from_data(data: dict, source: str, folder: Path | None = None) -> Study:
+    """The study of a parsed study file; relative config paths in it (presets, and the
+    presets a variant applies to) are taken from `folder`."""
     try:
-        study = StudyFile.model_validate(data)
+        study = Study.model_validate(data)
     except ValidationError as error:
         first = error.errors()[0]
         where = ".".join(str(p) for p in first["loc"])
         message = first["msg"].removeprefix("Value error, ")
         raise SweepError(f"{source}: {where}: {message}") from None
-    presets = tuple(str(folder / p) if folder and p.endswith(".toml")
-                    and not Path(p).is_absolute() else p for p in study.sweep.presets)
-    s = study.sweep
     names = [v.name for v in study.variants]
     if len(set(names)) != len(names):
         raise SweepError(f"{source}: a variant name is given twice: {', '.join(names)}")
     for v in study.variants:
-        unknown = set(v.presets or ()) - set(study.sweep.presets)
+        unknown = set(v.presets or ()) - set(study.presets)
         if unknown:
             raise SweepError(f"{source}: variant {v.name!r} names presets not in the sweep: "
                              f"{', '.join(sorted(unknown))}")
-    variants = tuple((v.name, tuple(v.set.items()), tuple(v.presets or ()))
-                     for v in study.variants)
-    return SweepSpec(s.name, presets, tuple((k, tuple(v)) for k, v in study.grid.items()),
-                     s.replicates, s.generations, s.seed, variants)
+
+    def placed(preset: str) -> str:
+        return (str(folder / preset) if folder and preset.endswith(".toml")
+                and not Path(preset).is_absolute() else preset)
+
+    return study.model_copy(update={
+        "sweep": study.sweep.model_copy(update={"presets": [placed(p) for p in study.presets]}),
+        "variants": [v.model_copy(update={"presets": None if v.presets is None else
+                                          [placed(p) for p in v.presets]})
+                     for v in study.variants]})
 
 
-def load_study(path: Path) -> SweepSpec:
+def load_study(path: Path) -> Study:
     """The sweep of a study file (`[sweep]` and `[grid]`)."""
     return study_from_data(read_toml(path, SweepError), str(path), path.parent)
 
@@ -181,15 +199,14 @@ class GridPoint:
                            self.config.model_dump(mode="json"))
 
 
-def grid_points(spec: SweepSpec) -> list[GridPoint]:
+def grid_points(spec: Study) -> list[GridPoint]:
     """Every grid point's config (presets x variants x the grid's product), validated;
     the first problem raises, naming it."""
     points = []
-    paths = [path for path, _ in spec.grid]
-    if len(set(paths)) != len(paths):
-        raise SweepError(f"a grid path is given twice: {', '.join(paths)}")
-    variants = spec.variants or (("", (), ()),)
-    count = len(spec.presets) * len(variants) * math.prod(len(v) for _, v in spec.grid)
+    paths = list(spec.grid)
+    variants = [(v.name, tuple(v.set.items()), tuple(v.presets or ()))
+                for v in spec.variants] or [("", (), ())]
+    count = len(spec.presets) * len(variants) * math.prod(len(v) for v in spec.grid.values())
     if count > MAX_GRID_POINTS:
         raise SweepError(f"the grid has {count:,} points (presets x variants x the product "
                          f"of its values); a sweep may have at most {MAX_GRID_POINTS:,}")
@@ -200,7 +217,7 @@ def grid_points(spec: SweepSpec) -> list[GridPoint]:
         for variant, settings, only in variants:
             if only and preset not in only:
                 continue
-            for values in itertools.product(*(v for _, v in spec.grid)):
+            for values in itertools.product(*spec.grid.values()):
                 data = {k: dict(v) if isinstance(v, dict) else v for k, v in base.items()}
                 data["experiment"] = {**data["experiment"], "replicates": spec.replicates}
                 for key in ("generations", "seed"):
@@ -226,7 +243,7 @@ def grid_points(spec: SweepSpec) -> list[GridPoint]:
 
 def command_line_study(experiment: str | None, replicates: int | None, grid: Sequence[str],
                        presets: Sequence[str], generations: int | None,
-                       seed: int | None) -> SweepSpec:
+                       seed: int | None) -> Study:
     """The study `embevo sweep` is given: a study file, or a preset or config with
     `--replicates`, and on top of either more presets, grid values, generations and a
     seed; a SweepError for what cannot make one."""
@@ -236,14 +253,14 @@ def command_line_study(experiment: str | None, replicates: int | None, grid: Seq
         if value is not None and value < 1:
             raise SweepError(f"{name} must be 1 or more, got {value}")
     if is_study(experiment):
-        spec = load_study(Path(experiment))
+        study = load_study(Path(experiment))
     elif replicates is None:
         raise SweepError("--replicates is needed (or give a study file)")
     else:
-        spec = SweepSpec(Path(experiment).stem if experiment.endswith(".toml") else experiment,
-                         (experiment,), (), replicates)
-    return SweepSpec(spec.name, spec.presets + tuple(presets),
-                     spec.grid + tuple(parse_grid(g) for g in grid),
-                     replicates or spec.replicates,
-                     generations if generations is not None else spec.generations,
-                     seed if seed is not None else spec.seed, spec.variants)
+        study = Study.of(Path(experiment).stem if experiment.endswith(".toml")
+                         else experiment, [experiment], [], replicates)
+    return Study.of(study.name, [*study.presets, *presets],
+                    [*study.grid.items(), *(parse_grid(g) for g in grid)],
+                    replicates or study.replicates,
+                    generations if generations is not None else study.generations,
+                    seed if seed is not None else study.seed, study.variants)

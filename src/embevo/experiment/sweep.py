@@ -28,7 +28,7 @@ from embevo import __version__
 from embevo.experiment import runfolder
 from embevo.experiment.config import ConfigError, parse_config
 from embevo.experiment.runner import Run
-from embevo.experiment.study import GridPoint, SweepError, SweepSpec, grid_points, study_from_data
+from embevo.experiment.study import GridPoint, Study, SweepError, grid_points, study_from_data
 from embevo.monitor.store import STORE_NAME, Store
 from embevo.monitor.sweep_store import SWEEP_STORE_NAME, SweepStore
 
@@ -156,7 +156,7 @@ def dask_client(scheduler: str | None, workers: int | None,
 class Sweep:
     """A sweep into one folder: its spec, grid points, store and lock."""
 
-    def __init__(self, spec: SweepSpec, points: list[GridPoint], store: SweepStore,
+    def __init__(self, spec: Study, points: list[GridPoint], store: SweepStore,
                  lock: runfolder.FolderLock, provenance: dict) -> None:
         self.spec, self.points, self.store, self._lock = spec, points, store, lock
         self._provenance = provenance
@@ -166,7 +166,7 @@ class Sweep:
         return self.store.path.parent
 
     @classmethod
-    def start(cls, spec: SweepSpec, out: Path, force: bool = False) -> Sweep:
+    def start(cls, spec: Study, out: Path, force: bool = False) -> Sweep:
         """A new sweep in `out`; everything is validated before the folder is touched."""
         points = grid_points(spec)
         out = Path(out)

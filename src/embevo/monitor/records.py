@@ -15,6 +15,9 @@ import numpy as np
 
 from embevo.fitness import COMMAND_NAMES
 
+DEAD = "dead"
+"""The role a dead robot is recorded with (beside `selection.RoleKind`'s): its fitness
+never counts."""
 COMMAND_COLUMNS = tuple(f"steps_{name}" for name in COMMAND_NAMES)
 """The robots table's columns of steps under each command (FF .. TLL, RESCUE)."""
 EXPLORATION_COLUMNS = {"robots": ("coverage", "loop_share"), "seasons": ("joint_coverage",)}
@@ -173,7 +176,7 @@ def measure_table(rows: Sequence[tuple]) -> np.ndarray:
         return np.zeros((0, 0))
     out = np.full((max(r[0] for r in rows) + 1, max(r[1] for r in rows)), np.nan)
     for g, robot, role, value in rows:
-        if role != "dead" and value is not None:
+        if role != DEAD and value is not None:
             out[g, robot - 1] = value
     return out
 

@@ -90,14 +90,19 @@ def create_whole(path: Path, schema: str, fill: Callable[[sqlite3.Connection], N
     partial.unlink(missing_ok=True)
     try:
         db = sqlite3.connect(partial)
-        with db:
-            db.executescript(schema)
-            fill(db)
-        db.close()
+        try:
+            with db:
+                db.executescript(schema)
+                fill(db)
+        finally:
+            db.close()
         os.replace(partial, path)
     except sqlite3.DatabaseError as error:
         partial.unlink(missing_ok=True)
         raise StoreError(f"{path}: cannot create it: {error}") from None
+    except BaseException:
+        partial.unlink(missing_ok=True)
+        raise
 
 
 def write_meta(db: sqlite3.Connection, meta: dict[str, object]) -> None:

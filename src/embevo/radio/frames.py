@@ -16,6 +16,8 @@ from enum import IntEnum
 
 import numpy as np
 
+from embevo.selection import RoleKind
+
 HEADER = struct.Struct(">BBHH")
 CRC = struct.Struct(">H")
 OVERHEAD = HEADER.size + CRC.size
@@ -34,7 +36,8 @@ class FrameType(IntEnum):
     EXPERIMENT_STOP = 6
 
 
-ROLES = ("survive", "mate", "copy", "keep")
+ROLES = tuple(RoleKind)
+"""The roles a DONE frame can carry, by their index on air."""
 NO_PARTNER = 0
 MAX_ROBOT_ID = 0xFF
 """Largest robot id a frame's 1-byte source (and partner) field can give: robots are

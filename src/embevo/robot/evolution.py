@@ -43,7 +43,7 @@ from embevo.radio.frames import (
     frame_size,
 )
 from embevo.radio.transport import Transport
-from embevo.selection import Role, Strategy, shared_plan
+from embevo.selection import Role, RoleKind, Strategy, shared_plan
 
 
 class Phase(StrEnum):
@@ -304,7 +304,7 @@ class EvolutionaryControl:
         if self.phase == Phase.CALLS:
             return MatingCall(self.node_id, self.generation, self.fitness, self.score,
                               self.chromosome)
-        role = self.role or Role("keep")
+        role = self.role or Role(RoleKind.KEEP)
         partner = NO_PARTNER if role.partner is None else role.partner
         return Done(self.generation, role.kind, partner)
 
@@ -350,7 +350,7 @@ class EvolutionaryControl:
             return
         missed = set(range(1, self.rules.robots + 1)) - set(self.calls) - {self.node_id}
         if missed & self.known_alive:
-            self.role = Role("keep")
+            self.role = Role(RoleKind.KEEP)
         else:
             ids = tuple(sorted({*self.calls, self.node_id}))
             fitness = tuple(self.fitness if i == self.node_id else self.calls[i].fitness
@@ -367,12 +367,12 @@ class EvolutionaryControl:
 
     def _reproduce(self) -> None:
         role, rules = self.role, self.rules
-        if role is None or role.kind == "survive" or role.partner is None:
+        if role is None or role.kind == RoleKind.SURVIVE or role.partner is None:
             return
         partner = self.calls[role.partner].chromosome
         self.partner_chromosome = partner
         parent = crossover(partner, self.chromosome, rules.evolvable, self.rng) \
-            if role.kind == "mate" else partner
+            if role.kind == RoleKind.MATE else partner
         self.chromosome, marked = mutate(parent, rules.evolvable, rules.mutation_rate,
                                          self.rng, self.marked, rules.back_mutation_keeps_rate)
         if self.marked is not None:

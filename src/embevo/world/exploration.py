@@ -22,7 +22,7 @@ exploring the arena; coverage and loops can.
 The compiled season keeps, per robot, a map of the cells entered, the distance travelled
 in the current window and a ring of the window's positions (`Observer`); the enclosing
 circle is worked out only at a window's end, and only when the window's bounding box
-leaves the verdict open. `tests/reference_exploration.py` computes the same measures
+leaves the verdict open. `tests/world/reference_exploration.py` computes the same measures
 from a trajectory recorded every step, with a method of its own, to check them.
 """
 

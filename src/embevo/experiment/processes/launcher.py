@@ -27,6 +27,7 @@ from embevo.experiment import runfolder
 from embevo.experiment.builders import new_robots, replicate_connectivity, strategy_params
 from embevo.experiment.config import Config
 from embevo.experiment.processes import ProcessError
+from embevo.monitor.records import DEAD
 from embevo.monitor.store import STORE_NAME, Store, StoreError
 from embevo.radio.birth import Birth, MatingTerms, bit_string
 from embevo.radio.link import Broker, BrokerError, probe
@@ -180,7 +181,7 @@ def recorded_so_far(path: Path) -> tuple[int, float, float] | None:
         return None
     try:
         rows = store.query("SELECT generation, avg(fitness), max(fitness) FROM robots "
-                           "WHERE role != 'dead' GROUP BY generation ORDER BY generation "
+                           f"WHERE role != '{DEAD}' GROUP BY generation ORDER BY generation "
                            "DESC LIMIT 1")
         done = store.query("SELECT count(DISTINCT generation) FROM robots")[0][0]
     except StoreError:
@@ -313,7 +314,7 @@ def recorded(path: Path, asked: int) -> ProcessRun:
     store = Store.open_readonly(path)
     try:
         done = store.query("SELECT count(DISTINCT generation) FROM robots")[0][0]
-        alive = store.query("SELECT count(*) FROM robots WHERE role != 'dead' AND "
+        alive = store.query(f"SELECT count(*) FROM robots WHERE role != '{DEAD}' AND "
                             "generation = (SELECT max(generation) FROM robots)")[0][0]
     finally:
         store.close()

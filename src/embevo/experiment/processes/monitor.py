@@ -17,7 +17,7 @@ from pathlib import Path
 from embevo import __version__
 from embevo.experiment.builders import replicate_connectivity
 from embevo.experiment.config import Config
-from embevo.monitor.records import FrameRecord, RobotRecord, SeasonRecord
+from embevo.monitor.records import DEAD, FrameRecord, RobotRecord, SeasonRecord
 from embevo.monitor.store import STORE_NAME, Store
 from embevo.radio.frames import Channel, FrameError, decode
 from embevo.radio.link import Broker, Inbox, Link
@@ -139,7 +139,7 @@ class MonitorProcess:
         steps = tuple(int(n) for n in season["command_steps"][i - 1])
         seen = (season["coverage"][i - 1], season["loop_share"][i - 1])
         if report is None:
-            return RobotRecord(0, g, i, 0, 0.0, "dead", None, b"", b"", collisions, distance,
+            return RobotRecord(0, g, i, 0, 0.0, DEAD, None, b"", b"", collisions, distance,
                                steps, *seen)
         bits = bytes(int(ch) for ch in report.get("chromosome", ""))
         mask = bytes(int(ch) for ch in report.get("mask", ""))

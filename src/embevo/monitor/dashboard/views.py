@@ -19,7 +19,7 @@ from embevo.fitness import COMMAND_NAMES
 from embevo.genome import ChromosomeLayout, decode, network_genes
 from embevo.monitor.navigation import replicate_navigation, thresholds_of
 from embevo.monitor.plots import caption, stored_arena
-from embevo.monitor.records import COMMAND_COLUMNS
+from embevo.monitor.records import COMMAND_COLUMNS, DEAD
 from embevo.monitor.stats import rules_maximum
 from embevo.monitor.store import Store, StoreError
 from embevo.monitor.sweep_store import SweepStore
@@ -115,12 +115,12 @@ def generations(store: Store, replicate: int, start: int = 0, stop: int | None =
     n = stop - start
     fitness, distance, collisions, coverage, loops = (np.full((n, robots), np.nan)
                                                       for _ in range(5))
-    roles = [["dead"] * robots for _ in range(n)]
+    roles = [[DEAD] * robots for _ in range(n)]
     partners: list[list[int | None]] = [[None] * robots for _ in range(n)]
     for g, robot, role, partner, fit, coll, dist, cover, loop in rows:
         i, r = g - start, robot - 1
         roles[i][r], partners[i][r] = role, partner
-        if role != "dead":
+        if role != DEAD:
             fitness[i, r], distance[i, r], collisions[i, r] = fit, dist, coll
             coverage[i, r] = np.nan if cover is None else cover
             loops[i, r] = np.nan if loop is None else loop

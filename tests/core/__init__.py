@@ -1,0 +1,1 @@
+"""Tests of the pure core: the modules at the top of embevo/."""

@@ -1,0 +1,23 @@
+"""Runs to the end, and their records as rows, to compare two runs."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from embevo.experiment.runner import Run
+from embevo.monitor.store import STORE_NAME, Store
+
+
+def records(out):
+    store = Store.open_readonly(Path(out) / STORE_NAME)
+    rows = (store.robot_rows(), store.frame_rows(),
+            store._db.execute("SELECT * FROM seasons ORDER BY 1, 2").fetchall(),
+            store._db.execute("SELECT * FROM trajectories ORDER BY 1, 2").fetchall())
+    store.close()
+    return rows
+
+
+def run_to_end(config, out):
+    run = Run.start(config, out)
+    run.run()
+    run.close()
