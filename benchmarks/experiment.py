@@ -33,10 +33,10 @@ def timed_run(replicates: int, out: Path, figures: bool = False) -> dict[str, fl
     result = {"wall": wall, **getattr(run, "timings", {})}
     result["simulated"] = replicates * (run.config.season.seconds * len(mating) + sum(mating))
     if figures:
-        from embevo.cli.common import draw_figures
+        from embevo.monitor.plots import experiment_figures
 
         start = time.perf_counter()
-        draw_figures(run.store, out / "figures")
+        experiment_figures(run.store, out / "figures", run.config.experiment.name)
         result["figures"] = time.perf_counter() - start
     run.close()
     return result
