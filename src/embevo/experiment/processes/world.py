@@ -15,6 +15,7 @@ from __future__ import annotations
 import json
 import time
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -128,7 +129,7 @@ class WorldProcess:
         def over() -> bool:
             return all(n.finished or not medium.alive(n.node_id) for n in live)
 
-        medium.run(over, start + 2 * self._rules().longest_season())
+        medium.run(over, start + 2 * self._longest_mating_season)
         stats = medium.stats
         c.publish(MATING, json.dumps({
             "generation": g, "alive": sorted(self.alive), "over": over(),
@@ -137,9 +138,12 @@ class WorldProcess:
             "dropped": sum(node.dropped for node in nodes)}))
         medium.settle()
 
-    def _rules(self):
+    @cached_property
+    def _longest_mating_season(self) -> float:
+        """The population's bound on a mating season (s), worked out once per run."""
         layout = ChromosomeLayout(network_spec(self.config).total_bits)
-        return mating_rules(self.config, replicate_seed(self.config.experiment.seed, 0), layout)
+        rules = mating_rules(self.config, replicate_seed(self.config.experiment.seed, 0), layout)
+        return rules.longest_season()
 
     def _await_monitor(self, inbox: Inbox) -> None:
         deadline = time.monotonic() + self.first_silence
@@ -168,7 +172,7 @@ class WorldProcess:
     def _mating_bound(self) -> float:
         if self.lockstep:
             return 0.0  # the mating season is over before the world waits
-        return 2 * self._rules().longest_season() * self.time_scale + MATING_DELAY
+        return 2 * self._longest_mating_season * self.time_scale + MATING_DELAY
 
     def _working_season(self, c: Link, inbox: Inbox, world, ready: dict) -> None:
         robots = self.config.population.robots
