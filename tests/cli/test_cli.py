@@ -7,7 +7,7 @@ from embevo.experiment.config import preset_files
 from tests.kits.commands import embevo, markdown_tables
 
 COMMANDS = ["run", "resume", "sweep", "plot", "animate", "report", "export", "experiments",
-            "arenas", "dashboard", "robot", "world", "monitor"]
+            "arenas", "dashboard", "robot", "world", "monitor", "firmware"]
 
 
 def test_the_list_of_commands_is_complete():

@@ -54,3 +54,8 @@ def test_the_wheel_installed_elsewhere_lists_and_runs_the_presets(tmp_path):
                  "figures/fitness-robots.png"):
         assert (out / name).is_file(), name
     assert '"git_commit": null' in (out / "run.json").read_text()
+    exported = run([embevo, "firmware", str(out), "--robot", "1", "--out", "fw", "--check"],
+                   cwd=work, env=env)
+    assert "all give embevo's command" in exported
+    assert {"embevo_controller.c", "main.c", "Makefile"} <= {p.name for p in
+                                                             (work / "fw").iterdir()}

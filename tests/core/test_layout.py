@@ -13,11 +13,12 @@ PACKAGE = Path(__file__).resolve().parents[2] / "src" / "embevo"
 MAY_IMPORT = {
     "core": set(),
     "radio": {"core"},
-    "robot": {"core", "radio"},
+    "firmware": {"core"},
+    "robot": {"core", "radio", "firmware"},
     "world": {"core"},
     "monitor": {"core", "world", "radio"},
-    "experiment": {"core", "world", "radio", "robot", "monitor"},
-    "cli": {"core", "world", "radio", "robot", "monitor", "experiment"},
+    "experiment": {"core", "world", "radio", "robot", "monitor", "firmware"},
+    "cli": {"core", "world", "radio", "robot", "monitor", "experiment", "firmware"},
 }
 """Each part of the house and the parts below it that it may import ("core": the pure
 modules at the package's top, which import only each other)."""

@@ -95,6 +95,19 @@ def test_five_generations_over_mqtt_equal_the_in_process_run(tmp_path, broker,
     assert sorted(started["robots"]) == [str(i) for i in range(1, 7)]
 
 
+def test_robots_deciding_with_their_exported_c_record_what_the_python_robots_do(
+        tmp_path, broker, in_process_records):
+    """--controller c: each robot process decides with its controller exported to C and
+    compiled by gcc, rebuilt after every mating season; lock-step and lossless, the
+    records are those of the run in one process."""
+    out = tmp_path / "c"
+    assert run_processes(short(5), out, broker.broker, time_scale=SCALE,
+                         controller="c").recorded == 5
+    born = [json.loads(path.read_text()) for path in sorted((out / "robots").glob("*.json"))]
+    assert [b["controller"] for b in born] == ["c"] * 6
+    assert records(out) == in_process_records
+
+
 def test_a_lossy_radio_in_lock_step_loses_what_the_one_process_run_loses(tmp_path, broker):
     """Loss, corruption and duplication come from the air's own random stream, seeded as
     in one process: the same frames are lost and damaged, so the same robots mate."""

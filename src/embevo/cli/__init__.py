@@ -1,6 +1,6 @@
 """The `embevo` command: a thin layer over the library, one module per family of
-commands (`running`, `sweeping`, `process_commands`, `reporting`, `showing`), sharing
-`common`'s app, failure and log and `progress`'s bars.
+commands (`running`, `sweeping`, `process_commands`, `reporting`, `showing`,
+`firmware_command`), sharing `common`'s app, failure and log and `progress`'s bars.
 
 Every error a user can cause ends with exit code 2 and one line naming what is wrong;
 Ctrl-C exits with 130, keeping every finished generation.
@@ -14,7 +14,7 @@ from collections.abc import Sequence
 
 import typer
 
-from embevo.cli import process_commands, reporting, running, showing, sweeping
+from embevo.cli import firmware_command, process_commands, reporting, running, showing, sweeping
 from embevo.cli.common import app
 
 COMMANDS = (
@@ -23,7 +23,7 @@ COMMANDS = (
     ("animate", showing.animate), ("dashboard", showing.dashboard),
     ("experiments", showing.experiments), ("arenas", showing.arenas),
     ("robot", process_commands.robot), ("world", process_commands.world),
-    ("monitor", process_commands.monitor),
+    ("monitor", process_commands.monitor), ("firmware", firmware_command.firmware),
 )
 """Every command, in the order `embevo --help` lists them."""
 for name, command in COMMANDS:

@@ -31,6 +31,7 @@ from embevo.experiment.runner import Run
 from embevo.monitor.dashboard import HOST as DASHBOARD_HOST
 from embevo.monitor.dashboard import PORT as DASHBOARD_PORT
 from embevo.monitor.store import STORE_NAME, Store, StoreError, StoreGone
+from embevo.robot.compiled_navigation import CONTROLLERS
 
 
 def run(
@@ -63,6 +64,10 @@ def run(
     real_time: Annotated[bool, typer.Option(
         help="With --processes: working seasons in (scaled) real time instead of lock-step."
     )] = False,
+    controller: Annotated[str, typer.Option(
+        help="With --processes: what each robot decides with, embevo's network (python) or "
+             "its exported C compiled for this host by gcc, rebuilt after every mating "
+             "season (c).")] = "python",
 ) -> None:
     """Run an experiment: records in OUT/records.sqlite, figures in OUT/figures, the
     resolved config in OUT/config.toml and provenance in OUT/run.json."""
@@ -74,12 +79,24 @@ def run(
         config = override(config, "experiment", **overrides)
         target = output_folder(out, config)
         provenance = runfolder.provenance(experiment, overrides, config.experiment.seed)
+        if controller != "python" and not processes:
+            fail("--controller is for robot processes: give --processes as well")
         if processes:
-            run_as_processes(config, target, broker, time_scale, real_time, force, provenance)
+            run_as_processes(config, target, broker, time_scale, real_time, force, provenance,
+                             controller)
             return
         active = Run.start(config, target, force=force, provenance=provenance)
     except USER_ERRORS as error:
         fail(str(error))
+    say_start(experiment, config, target)
+    if dashboard:
+        carry_out_watched(active, host, port)
+    else:
+        carry_out(active)
+
+
+def say_start(experiment: str, config: Config, target: Path) -> None:
+    """What is run, from what seed, into which folder (and that a first run compiles)."""
     kind = "preset" if experiment in preset_files() else "config"
     log(f"{kind}: {experiment}")
     log(f"seed: {config.experiment.seed}")
@@ -88,10 +105,6 @@ def run(
     if not season_compiled(dict(os.environ)):
         log("compiling the world's kernels: the first run of this embevo install takes "
             "10 to 20 s more (numba caches them)")
-    if dashboard:
-        carry_out_watched(active, host, port)
-    else:
-        carry_out(active)
 
 
 def carry_out_watched(active: Run, host: str, port: int) -> None:
@@ -176,7 +189,8 @@ def carry_out(run: Run) -> None:
 
 
 def run_as_processes(config: Config, target: Path, broker: str | None, time_scale: float,
-                     real_time: bool, force: bool, provenance: dict) -> None:
+                     real_time: bool, force: bool, provenance: dict,
+                     controller: str = "python") -> None:
     """`embevo run --processes`: the same progress, provenance, figures and last lines as
     a run in one process; a run that falls short (fewer generations than asked, or every
     robot dead) says so and exits 1."""
@@ -184,6 +198,8 @@ def run_as_processes(config: Config, target: Path, broker: str | None, time_scal
     from embevo.experiment.processes.launcher import run_processes
     from embevo.radio.link import Broker, BrokerError
 
+    if controller not in CONTROLLERS:
+        fail(f"--controller must be one of {', '.join(CONTROLLERS)}, got {controller!r}")
     total = config.experiment.generations
     started = time.perf_counter()
     try:
@@ -197,7 +213,8 @@ def run_as_processes(config: Config, target: Path, broker: str | None, time_scal
                                    starting=lambda url: log(
                                        f"processes: {config.population.robots} robots, a "
                                        f"world and a monitor on {url}"),
-                                   progress=progress, record=provenance)
+                                   progress=progress, record=provenance,
+                                   controller=controller)
     except KeyboardInterrupt:
         log(f"interrupted: the records keep every finished generation in {target}; a run "
             "of robot processes cannot be resumed (its robots keep their state to "

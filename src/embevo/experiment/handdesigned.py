@@ -19,6 +19,7 @@ from itertools import product
 import numpy as np
 
 from embevo.commands import Command
+from embevo.genome import ChromosomeLayout
 from embevo.ramnet import NetworkSpec, compile_tables, train
 
 CLEAR, FAR, NEAR = 0, 1, 3
@@ -61,6 +62,15 @@ def hand_designed_network(spec: NetworkSpec, connectivity: np.ndarray) -> np.nda
                          f"discriminators (FF..TLS2), the network has {spec.groups}")
     codes, commands = rule_table()
     return train(spec, connectivity, np.zeros(spec.total_bits, dtype=np.uint8), codes, commands)
+
+
+def hand_designed_chromosome(spec: NetworkSpec, connectivity: np.ndarray) -> np.ndarray:
+    """A whole chromosome around the hand-designed network: every sensor on, full speed
+    (what a robot builder exports as the designer's controller)."""
+    layout = ChromosomeLayout(spec.total_bits)
+    bits = layout.fixed_chromosome()
+    bits[layout.region("network")] = hand_designed_network(spec, connectivity)
+    return bits
 
 
 def agreement(spec: NetworkSpec, connectivity: np.ndarray, network_bits: np.ndarray) -> float:

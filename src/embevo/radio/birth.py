@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from functools import cache
-from typing import Annotated
+from typing import Annotated, Literal
 
 import numpy as np
 from pydantic import Field, TypeAdapter, ValidationError
@@ -46,7 +46,8 @@ class MatingTerms:
 class Birth:
     """Robot `robot` as it starts. `rng_path` is its own random stream's path in the
     run's seed tree (`seeding.generator`), `link_rng_path` that of the faults its
-    real-time radio injects (`radio`)."""
+    real-time radio injects (`radio`); `controller` what it decides with: embevo's
+    network ("python") or its exported C compiled for the host ("c")."""
 
     robot: int
     network: NetworkSpec
@@ -59,6 +60,7 @@ class Birth:
     radio: LinkFaults
     fitness: FitnessRules
     step_seconds: float
+    controller: Literal["python", "c"] = "python"
 
     def to_json(self) -> str:
         return _adapter().dump_json(self).decode()

@@ -18,12 +18,15 @@ import argparse
 import json
 import queue
 import sys
+import tempfile
 import time
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 
 from embevo.commands import TRAVEL_COMMANDS
+from embevo.firmware.toolchain import ToolchainError
 from embevo.fitness import FitnessRules
 from embevo.genome import PER_FULL_SPEED
 from embevo.radio.birth import Birth, bit_string, bits_of
@@ -32,6 +35,7 @@ from embevo.radio.lockstep import LockstepRadio
 from embevo.radio.mqtt import LinkFaults, MqttRadio, drive
 from embevo.radio.transport import Transport
 from embevo.radio.wire import EVENTS, NONE, Motors, Senses, motors_topic, senses_topic, status_topic
+from embevo.robot.compiled_navigation import CompiledNavigation
 from embevo.robot.evolution import MatingRules
 from embevo.robot.robot import Robot
 from embevo.robot.supervisor import Supervisor
@@ -77,11 +81,14 @@ def fast_share(robot: Robot) -> float:
 
 
 def working_season(robot: Robot, body: BodyLink, supervisor: Supervisor, idle: float,
-                   hello: Callable[[], None]) -> Senses | None:
-    """One working season: read the sensors, command the motors, score each period.
+                   hello: Callable[[], None],
+                   decide: Callable[[int], int] | None = None) -> Senses | None:
+    """One working season: read the sensors, command the motors (`decide`'s command for
+    each reading, the robot's own navigation control's if None), score each period.
     Until the first reading comes, `hello` is said every HELLO_EVERY s (the world may
     have come later than the robot). The last message of the season, or None: the run
     is over, or the world went silent for `idle` s."""
+    decide = decide or robot.command
     supervisor.new_season()
     hello()
     silent_since = time.monotonic()
@@ -114,7 +121,7 @@ def working_season(robot: Robot, body: BodyLink, supervisor: Supervisor, idle: f
         if senses.last:
             return senses
         last_lines = robot.sensor_module.lines(senses.code)
-        last_command = robot.command(senses.code)
+        last_command = decide(senses.code)
         body.command(senses.step, last_command)
 
 
@@ -146,8 +153,14 @@ def live(birth: Birth, broker: Broker, epoch: float | None, time_scale: float,
                           epoch=epoch).open()
     body = BodyLink(birth.robot, broker).open()
     try:
-        return run_robot(robot_from_birth(birth, radio), radio, body, birth.fitness,
-                         birth.step_seconds)
+        with tempfile.TemporaryDirectory(prefix=f"embevo-robot-{birth.robot}-") as builds:
+            robot = robot_from_birth(birth, radio)
+            compiled = None
+            if birth.controller == "c":
+                compiled = CompiledNavigation(birth.network, robot.navigation.connectivity,
+                                              birth.speeds_evolved, Path(builds))
+            return run_robot(robot, radio, body, birth.fitness, birth.step_seconds,
+                             compiled=compiled)
     finally:
         body.close()
         radio.close()
@@ -173,7 +186,7 @@ def main(argv: list[str] | None = None) -> None:
             raise ValueError(f"--time-scale must be positive, got {args.time_scale}")
         live(birth, Broker.parse(args.broker), args.epoch, args.time_scale,
              lockstep=not args.real_time)
-    except (OSError, ValueError) as error:
+    except (OSError, ValueError, ToolchainError) as error:
         sys.stderr.write(f"error: {args.birth}: {error}\n")
         raise SystemExit(2) from None
 
@@ -194,9 +207,13 @@ def mating_season(robot: Robot, radio: MqttRadio | LockstepRadio, end: Senses,
 
 
 def run_robot(robot: Robot, radio: MqttRadio | LockstepRadio, body: BodyLink,
-              rules: FitnessRules, step_seconds: float, idle: float = 60.0) -> int:
-    """The robot's life until the world ends the run: generations lived."""
+              rules: FitnessRules, step_seconds: float, idle: float = 60.0,
+              compiled: CompiledNavigation | None = None) -> int:
+    """The robot's life until the world ends the run: generations lived. With
+    `compiled`, the robot decides with its exported C, rebuilt from each chromosome."""
     supervisor = Supervisor(rules, step_seconds)
+    if compiled is not None:
+        compiled.configure(robot.chromosome)
     supervisor.prepare()  # compiled before the first `ready`, not at the first period
     control = robot.evolution
     generation = 0
@@ -204,7 +221,8 @@ def run_robot(robot: Robot, radio: MqttRadio | LockstepRadio, body: BodyLink,
         def hello(g: int = generation) -> None:
             body.report(event="ready", generation=g, levels=list(robot.motor_drive.levels))
 
-        end = working_season(robot, body, supervisor, idle, hello)
+        end = working_season(robot, body, supervisor, idle, hello,
+                             None if compiled is None else compiled.command)
         if end is None:
             return generation
         evaluated = bit_string(robot.chromosome)
@@ -220,6 +238,8 @@ def run_robot(robot: Robot, radio: MqttRadio | LockstepRadio, body: BodyLink,
                     dropped=getattr(radio, "dropped", 0))
         control.outcomes.clear()
         robot.reconfigure()
+        if compiled is not None:
+            compiled.configure(robot.chromosome)
         generation += 1
 
 

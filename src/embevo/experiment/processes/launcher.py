@@ -27,11 +27,13 @@ from embevo.experiment import runfolder
 from embevo.experiment.builders import new_robots, replicate_connectivity, strategy_params
 from embevo.experiment.config import Config
 from embevo.experiment.processes import ProcessError
+from embevo.firmware.toolchain import ToolchainError, require
 from embevo.monitor.records import DEAD
 from embevo.monitor.store import STORE_NAME, Store, StoreError
 from embevo.radio.birth import Birth, MatingTerms, bit_string
 from embevo.radio.link import Broker, BrokerError, probe
 from embevo.radio.mqtt import LinkFaults
+from embevo.robot.compiled_navigation import CONTROLLERS
 from embevo.robot.robot import Robot
 from embevo.seeding import Stream
 from embevo.world.arena import load_arena
@@ -40,16 +42,17 @@ PROCESSES_NAME = "processes.json"
 """In a process run's folder: the broker and the PID of each process it started."""
 
 
-def births(config: Config, b: int = 0) -> list[Birth]:
+def births(config: Config, b: int = 0, controller: str = "python") -> list[Birth]:
     """What each robot of replicate b is born with, for its own process
-    (`robot.process.robot_from_birth`): the runner's own robots, written down."""
+    (`robot.process.robot_from_birth`): the runner's own robots, written down, deciding
+    with `controller` (see `Birth`)."""
     connectivity = tuple(map(tuple, replicate_connectivity(config, b).tolist()))
     robots = new_robots(config, b, [None] * config.population.robots)
-    return [birth(config, robot, connectivity, b) for robot in robots]
+    return [birth(config, robot, connectivity, b, controller) for robot in robots]
 
 
 def birth(config: Config, robot: Robot, connectivity: tuple[tuple[int, ...], ...],
-          b: int) -> Birth:
+          b: int, controller: str = "python") -> Birth:
     """A robot of replicate b as a birth record."""
     rules = robot.evolution.rules
     e = config.evolution
@@ -65,7 +68,8 @@ def birth(config: Config, robot: Robot, connectivity: tuple[tuple[int, ...], ...
         rng_path=(config.experiment.seed, b, int(Stream.ROBOT), robot.robot_id),
         link_rng_path=(config.experiment.seed, b, int(Stream.LINK), robot.robot_id),
         radio=LinkFaults(config.radio.loss, config.radio.corruption),
-        fitness=config.fitness.resolved(), step_seconds=config.season.step)
+        fitness=config.fitness.resolved(), step_seconds=config.season.step,
+        controller=controller)
 
 
 def mosquitto_path() -> str | None:
@@ -198,15 +202,16 @@ def run_processes(config: Config, out: Path, broker: Broker | None = None,
                   lockstep: bool = True, time_scale: float = 0.25, force: bool = False,
                   starting: Callable[[str], None] = lambda url: None,
                   progress: Callable[[int, float, float], None] | None = None,
-                  record: dict | None = None) -> ProcessRun:
+                  record: dict | None = None, controller: str = "python") -> ProcessRun:
     """Run the config's replicate 0 as processes: a monitor, a world and one process per
     robot, on `broker` (or a mosquitto of its own). `starting` is told the broker once
     everything is checked, `progress` each newly recorded generation (count, average and
     best fitness), and `record` (provenance) goes to run.json with this session's
-    outcome. Every child dies with the driver."""
+    outcome. Each robot decides with `controller` ("python", or "c": its exported C,
+    compiled for this host). Every child dies with the driver."""
     out = Path(out)
     refusal = f"{out} already holds a run; use --force to overwrite it"
-    check_can_run(config, out, broker, force, refusal)
+    check_can_run(config, out, broker, force, refusal, controller)
     layout = load_arena(config.world.arena, config.population.robots).layout
     record = record or runfolder.provenance(config.experiment.name, {}, config.experiment.seed)
     with runfolder.claimed(out, STORE_NAME, force, refusal, lambda: runfolder.write_config(
@@ -220,7 +225,7 @@ def run_processes(config: Config, out: Path, broker: Broker | None = None,
                     pids["mosquitto"] = mosquitto.pid
                 starting(broker.url)
                 world, monitor = start_children(config, out, broker, lockstep, time_scale,
-                                                stack, pids)
+                                                stack, pids, controller)
                 shown = watch(world, out / STORE_NAME, progress)
                 if world.returncode != 0:
                     raise ProcessError(f"the world process ended with exit code "
@@ -246,14 +251,22 @@ def run_processes(config: Config, out: Path, broker: Broker | None = None,
 
 
 def check_can_run(config: Config, out: Path, broker: Broker | None, force: bool,
-                  refusal: str) -> None:
+                  refusal: str, controller: str = "python") -> None:
     """A ProcessError or FolderError, before anything is touched, for a run that cannot be
-    made: a reference controller, a folder that holds a run, a broker that does not
-    answer MQTT, no broker and no mosquitto to start."""
+    made: a reference controller, an unknown robot controller or a C one without gcc, a
+    folder that holds a run, a broker that does not answer MQTT, no broker and no
+    mosquitto to start."""
     if config.population.controller != "network":
         raise ProcessError(f"population.controller {config.population.controller!r} is a "
                            "reference stepped in the world, not an embedded controller: it "
                            "runs in one process only (embevo run without --processes)")
+    if controller not in CONTROLLERS:
+        raise ProcessError(f"controller {controller!r}: choose from {', '.join(CONTROLLERS)}")
+    if controller == "c":
+        try:
+            require("gcc")
+        except ToolchainError as error:
+            raise ProcessError(f"--controller c: {error}") from None
     runfolder.check_new(out, STORE_NAME, force, refusal)
     if broker is not None:
         reachable(broker)
@@ -264,7 +277,8 @@ def check_can_run(config: Config, out: Path, broker: Broker | None, force: bool,
 
 def start_children(config: Config, out: Path, broker: Broker, lockstep: bool,
                    time_scale: float, stack: contextlib.ExitStack,
-                   pids: dict[str, object]) -> tuple[subprocess.Popen, subprocess.Popen]:
+                   pids: dict[str, object], controller: str = "python",
+                   ) -> tuple[subprocess.Popen, subprocess.Popen]:
     """The monitor, each robot (born from its record in OUT/robots) and the world, each a
     child that dies with the driver and is stopped when `stack` closes; every PID goes to
     processes.json. (world, monitor)."""
@@ -279,7 +293,7 @@ def start_children(config: Config, out: Path, broker: Broker, lockstep: bool,
     epoch = str(time.time())
     born_in = out / "robots"
     born_in.mkdir(exist_ok=True)
-    for i, born in enumerate(births(config), start=1):
+    for i, born in enumerate(births(config, controller=controller), start=1):
         birth_file = born_in / f"{i}.json"
         birth_file.write_text(born.to_json())
         children.append(child_process(

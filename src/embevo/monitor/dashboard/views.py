@@ -21,10 +21,11 @@ from embevo.monitor.navigation import replicate_navigation, thresholds_of
 from embevo.monitor.plots import caption, stored_arena
 from embevo.monitor.records import COMMAND_COLUMNS, DEAD
 from embevo.monitor.stats import rules_maximum
-from embevo.monitor.store import Store, StoreError
+from embevo.monitor.store import Store
+from embevo.monitor.stored_robot import NoSuchRobot, stored_robot
 from embevo.monitor.sweep_store import SweepStore
 from embevo.radio.frames import Channel
-from embevo.ramnet import NetworkSpec, compile_tables, replicate_connectivity
+from embevo.ramnet import compile_tables
 from embevo.world.arena import box_corners
 from embevo.world.body import Body, SensorModel
 from embevo.world.exploration import COVER_CELL
@@ -201,42 +202,23 @@ def mating(store: Store, replicate: int, generation: int) -> dict:
                       for r, role, p, f in pairs]}
 
 
-def network_of(config: dict, store: Store) -> tuple[NetworkSpec, bool, int]:
-    """The network's size, whether speeds are evolved, and the experiment seed, as a
-    stored config gives them."""
-    try:
-        n = config["network"]
-        spec = NetworkSpec(groups=int(n["groups"]), neurons=int(n["neurons"]),
-                           inputs=int(n["inputs"]))
-        return spec, "speeds" in config["evolution"]["regions"], int(config["experiment"]["seed"])
-    except (KeyError, TypeError, ValueError):
-        raise StoreError(f"{store.path}: its stored config is damaged") from None
-
-
 def robot(store: Store, replicate: int, generation: int, number: int) -> dict:
     """One robot's chromosome in one generation (the one its working season ran), what it
     configures (enabled sensors, speed levels) and its command table in brief: the share
     of the 2^16 sensor codes for which the network picks each command."""
     seen = [name if store.has_measure("robots", name) else "NULL"
             for name in ("coverage", "loop_share")]
-    rows = store.query("SELECT chromosome, role, partner, fitness, distance, collisions, "
-                       f"{seen[0]}, {seen[1]}, {', '.join(COMMAND_COLUMNS)} FROM robots "
-                       "WHERE replicate = ? AND generation = ? AND robot = ?",
-                       (replicate, generation, number))
-    if not rows:
-        raise NotFound(f"no robot {number} in replicate {replicate}, generation "
-                       f"{generation + 1}")
-    chromosome, role, partner, fitness, distance, collisions, coverage, loops, *steps = rows[0]
-    spec, speeds_evolved, seed = network_of(store.config_data(), store)
+    try:
+        found = stored_robot(store, store.config_data(), replicate, generation, number,
+                             ("role", "partner", "fitness", "distance", "collisions",
+                              *seen, *COMMAND_COLUMNS))
+    except NoSuchRobot as error:
+        raise NotFound(str(error)) from None
+    role, partner, fitness, distance, collisions, coverage, loops, *steps = found.columns
+    spec, bits, connectivity = found.spec, found.chromosome, found.connectivity
     layout = ChromosomeLayout(spec.total_bits)
-    bits = np.frombuffer(bytes(chromosome), dtype=np.uint8)
-    if len(bits) != layout.length:
-        raise NotFound(f"robot {number}'s chromosome in generation {generation + 1} has "
-                       f"{len(bits)} bits, not {layout.length}: damaged records")
+    speeds_evolved = found.speeds_evolved
     phenotype = decode(bits, speeds_evolved=speeds_evolved)
-    connectivity = store.connectivity(replicate)
-    if connectivity is None:  # a store from before runs kept it: drawn again, as the run did
-        connectivity = replicate_connectivity(spec, seed, replicate)
     table = compile_tables(spec, connectivity, network_genes(bits, layout))
     shares = np.bincount(table, minlength=len(Command)) / len(table)
     periods = max(1, sum(steps))
