@@ -1,7 +1,8 @@
 # embevo: two commands on a fresh machine.
 #   make run   -> virtual environment, install, Experiment 3 with its defaults
 #   make test  -> virtual environment, install with test extras, Debian's chromium,
-#                 mosquitto and the AVR toolchain if missing (apt), ruff, pytest
+#                 mosquitto and the AVR toolchain if missing (apt), ruff, pytest on two
+#                 workers (pytest-xdist, a test module to a worker)
 PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
@@ -36,7 +37,7 @@ system:
 
 test: $(STAMP) system
 	$(BIN)/ruff check src tests benchmarks studies
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n 2 --dist loadfile
 
 bench: $(STAMP) system
 	$(BIN)/python benchmarks/core.py

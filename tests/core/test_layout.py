@@ -18,6 +18,7 @@ MAY_IMPORT = {
     "world": {"core"},
     "monitor": {"core", "world", "radio"},
     "experiment": {"core", "world", "radio", "robot", "monitor", "firmware"},
+    "env": {"core", "world", "experiment", "monitor"},
     "cli": {"core", "world", "radio", "robot", "monitor", "experiment", "firmware"},
 }
 """Each part of the house and the parts below it that it may import ("core": the pure

@@ -7,6 +7,7 @@ observer notes where each robot went (`world.exploration`)."""
 from __future__ import annotations
 
 import math
+import os
 from concurrent.futures import ThreadPoolExecutor
 
 import numba
@@ -169,7 +170,9 @@ def run_season(steps: int, population: Population, geometry: Geometry, senses: S
     cache). Arenas share nothing, so the order they run in changes nothing. Before the
     kernel's first call in a process, a second process may start compiling its late
     pieces (`compile_ahead`)."""
-    if not numba.config.DISABLE_JIT and not _arena_season.signatures:
+    # `overloads`, not `signatures`: that builds a list, 80 us a call, more than a control
+    # period of six robots costs (an environment calls this every period)
+    if not numba.config.DISABLE_JIT and not _arena_season.overloads:
         start_compiling_ahead()
     arenas = population.pose.shape[0]
 
@@ -183,8 +186,20 @@ def run_season(steps: int, population: Population, geometry: Geometry, senses: S
         seasons_of(range(arenas))
         return
     runs = [range(arenas * t // threads, arenas * (t + 1) // threads) for t in range(threads)]
-    with ThreadPoolExecutor(threads, thread_name_prefix="embevo-arenas") as pool:
-        list(pool.map(seasons_of, runs))
+    list(arena_threads(threads).map(seasons_of, runs))
+
+
+_pools: dict[tuple[int, int], ThreadPoolExecutor] = {}
+
+
+def arena_threads(threads: int) -> ThreadPoolExecutor:
+    """The threads the arenas run on, started once per process and thread count: a caller
+    that steps one control period at a time (an environment, a robot process's world)
+    would otherwise start threads at every period, which costs more than the period."""
+    key = (os.getpid(), threads)
+    if key not in _pools:
+        _pools[key] = ThreadPoolExecutor(threads, thread_name_prefix="embevo-arenas")
+    return _pools[key]
 
 
 @kernel()
