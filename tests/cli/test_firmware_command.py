@@ -163,3 +163,17 @@ def test_run_refuses_a_controller_it_cannot_use(tmp_path, argv, message):
     refused = embevo("run", "exp3", *argv, "--out", tmp_path / "run")
     assert refused.code == 2 and len(refused.err_lines) == 1, refused.err
     assert message in refused.err and not (tmp_path / "run").exists()
+
+
+def test_a_check_that_cannot_run_exports_nothing(tmp_path, run, monkeypatch):
+    """--check without avr-gcc on the PATH: one line naming it, and no export."""
+    bare = tmp_path / "bin"
+    bare.mkdir()
+    for tool in ("gcc", "make", "pkg-config"):
+        (bare / tool).symlink_to(shutil.which(tool))
+    monkeypatch.setenv("PATH", str(bare))
+    refused = embevo("firmware", run, "--robot", 1, "--out", tmp_path / "fw", "--check")
+    assert refused.code == 2 and len(refused.err_lines) == 1, refused.err
+    assert refused.err_lines[0] == "error: avr-gcc is not installed (apt-get install " \
+                                    "gcc-avr avr-libc)"
+    assert not (tmp_path / "fw").exists()

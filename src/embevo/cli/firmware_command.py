@@ -14,7 +14,7 @@ from embevo.cli.common import USER_ERRORS, fail, log, reading
 from embevo.experiment.builders import network_spec, replicate_connectivity
 from embevo.experiment.config import Config, load_config
 from embevo.experiment.handdesigned import hand_designed_chromosome
-from embevo.firmware.bundle import ExportError, write_export
+from embevo.firmware.bundle import ExportError, check_writable, export_files, write_export
 from embevo.firmware.controller import Controller, ControllerError
 from embevo.firmware.toolchain import ToolchainError
 from embevo.monitor.store import STORE_NAME, StoreError
@@ -81,11 +81,13 @@ def checked(spec, connectivity, bits, speeds_evolved: bool, origin: str) -> Cont
         fail(str(error))
 
 
-def check(controller: Controller, out: Path, period_s: float) -> None:
-    """Build the export on the host and on simavr, in a scratch copy, and say what each
-    showed; a mismatch is an error."""
+def check(controller: Controller, period_s: float) -> None:
+    """Build the export on the host and on simavr, in a scratch folder, and say what each
+    showed; a mismatch is an error (and nothing is exported)."""
+    from embevo.firmware.toolchain import require
     from embevo.firmware.verify import avr_check, check_codes, host_mismatches
 
+    require("gcc", "make", "pkg-config", "avr-gcc", "avr-size")
     with tempfile.TemporaryDirectory() as scratch:
         folder = Path(scratch)
         write_export(controller, folder / "build")
@@ -136,7 +138,8 @@ def firmware(
     = False,
 ) -> None:
     """Export one robot's controller as C99 (embevo_controller.h/.c) with ATmega328P
-    firmware (main.c, Makefile for avr-gcc)."""
+    firmware (main.c, Makefile for avr-gcc). With --check, it is exported only if it
+    builds and answers as embevo's network on the host and on simavr."""
     run = Path(source)
     if run.is_dir() and (run / STORE_NAME).exists():
         if chromosome is not None or hand_designed:
@@ -157,9 +160,10 @@ def firmware(
         period = config.season.step
         controller = configured_controller(config, replicate, chromosome, hand_designed)
     try:
-        written = write_export(controller, out, firmware=not no_firmware, force=force)
+        check_writable(out, list(export_files(controller, not no_firmware)), force)
         if check_build:
-            check(controller, out, period)
+            check(controller, period)
+        written = write_export(controller, out, firmware=not no_firmware, force=force)
     except (ExportError, ToolchainError) as error:
         fail(str(error))
     log(f"firmware: {controller.origin}")
