@@ -53,7 +53,7 @@ def season_in_one_call(config, arena, arenas: int) -> None:
 
 
 def stepped(config, arena, arenas: int, commands: np.ndarray) -> None:
-    season = DrivenSeason(config, arena, list(range(arenas)))
+    season = DrivenSeason(config, 1, arena, list(range(arenas)))
     for t in range(STEPS):
         season.advance(commands[t, :arenas * ROBOTS].reshape(arenas, ROBOTS))
 

@@ -8,18 +8,20 @@ import tempfile
 from pathlib import Path
 from typing import Annotated
 
+import numpy as np
 import typer
 
 from embevo.cli.common import USER_ERRORS, fail, log, reading
 from embevo.experiment.builders import network_spec, replicate_connectivity
 from embevo.experiment.config import Config, load_config
 from embevo.experiment.handdesigned import hand_designed_chromosome
-from embevo.firmware.bundle import ExportError, check_writable, export_files, write_export
+from embevo.firmware.bundle import ExportError, check_writable, export_names, write_export
 from embevo.firmware.controller import Controller, ControllerError
 from embevo.firmware.toolchain import ToolchainError
 from embevo.monitor.store import STORE_NAME, StoreError
 from embevo.monitor.stored_robot import NoSuchRobot, stored_robot
 from embevo.radio.birth import bits_of
+from embevo.ramnet import NetworkSpec
 from embevo.seeding import generator
 
 CHECK_SEED = 2008
@@ -74,7 +76,9 @@ def configured_controller(config: Config, replicate: int, chromosome: str | None
                    f"a chromosome for {name}, replicate {replicate}")
 
 
-def checked(spec, connectivity, bits, speeds_evolved: bool, origin: str) -> Controller:
+def checked(spec: NetworkSpec, connectivity: np.ndarray, bits: np.ndarray,
+            speeds_evolved: bool, origin: str) -> Controller:
+    """`Controller.checked`, its refusal a one-line error."""
     try:
         return Controller.checked(spec, connectivity, bits, speeds_evolved, origin)
     except ControllerError as error:
@@ -85,7 +89,7 @@ def check(controller: Controller, period_s: float) -> None:
     """Build the export on the host and on simavr, in a scratch folder, and say what each
     showed; a mismatch is an error (and nothing is exported)."""
     from embevo.firmware.toolchain import require
-    from embevo.firmware.verify import avr_check, check_codes, host_mismatches
+    from embevo.firmware.verify import CLOCK_HZ, avr_check, check_codes, host_mismatches
 
     require("gcc", "make", "pkg-config", "avr-gcc", "avr-size")
     with tempfile.TemporaryDirectory() as scratch:
@@ -107,7 +111,7 @@ def check(controller: Controller, period_s: float) -> None:
         f"{f.firmware_flash} B flash, {f.firmware_ram} B RAM")
     log(f"simavr: {seen.codes} codes over the UART, all give embevo's command; "
         f"{seen.median_cycles:.0f} cycles a decision (median, most {seen.most_cycles}) = "
-        f"{seen.most_cycles / 16:.0f} us at 16 MHz, "
+        f"{1e6 * seen.most_cycles / CLOCK_HZ:.0f} us at {CLOCK_HZ / 1e6:g} MHz, "
         f"{100 * seen.share_of_period(period_s):.1f} % of the {period_s * 1000:g} ms "
         "control period")
 
@@ -160,7 +164,7 @@ def firmware(
         period = config.season.step
         controller = configured_controller(config, replicate, chromosome, hand_designed)
     try:
-        check_writable(out, list(export_files(controller, not no_firmware)), force)
+        check_writable(out, export_names(not no_firmware), force)
         if check_build:
             check(controller, period)
         written = write_export(controller, out, firmware=not no_firmware, force=force)

@@ -31,7 +31,7 @@ from embevo.experiment.runner import Run
 from embevo.monitor.dashboard import HOST as DASHBOARD_HOST
 from embevo.monitor.dashboard import PORT as DASHBOARD_PORT
 from embevo.monitor.store import STORE_NAME, Store, StoreError, StoreGone
-from embevo.robot.compiled_navigation import CONTROLLERS
+from embevo.radio.birth import CONTROLLERS
 
 
 def run(

@@ -17,6 +17,7 @@ from pettingzoo import ParallelEnv
 from embevo.commands import COMMAND_COUNT
 from embevo.env.season import DrivenSeason, Phenotypes, sensor_lines
 from embevo.experiment.config import Config, load_config
+from embevo.genome import MAX_SPEED_LEVEL
 from embevo.monitor.records import finite_or_none
 from embevo.ramnet import LINE_COUNT
 from embevo.world.arena import load_arena
@@ -64,9 +65,7 @@ class ArenaEnv(ParallelEnv):
             self._seed, self._replicate = int(seed), 0
         else:
             self._replicate += 1
-        config = self.config.model_copy(update={"experiment": self.config.experiment.model_copy(
-            update={"seed": self._seed})})
-        self._season = DrivenSeason(config, self.arena, [self._replicate],
+        self._season = DrivenSeason(self.config, self._seed, self.arena, [self._replicate],
                                     phenotypes_of(options, len(self.possible_agents)))
         self.agents = list(self.possible_agents)
         return self._observations(), {a: {} for a in self.agents}
@@ -76,8 +75,7 @@ class ArenaEnv(ParallelEnv):
         season = self._season
         if season is None or not self.agents:
             raise RuntimeError("step after the season ended: reset first")
-        unknown = set(actions) - set(self.agents)
-        if unknown or set(actions) != set(self.agents):
+        if set(actions) != set(self.agents):
             raise ValueError(f"actions must name every agent ({', '.join(self.agents)}); "
                              f"got {', '.join(sorted(actions))}")
         for agent, action in actions.items():
@@ -88,7 +86,7 @@ class ArenaEnv(ParallelEnv):
         rewards = season.advance(commands)[0]
         names = self.possible_agents
         over = season.over
-        infos = self._infos(over)
+        infos = self._infos()
         observations = self._observations()
         result = (observations, {a: float(rewards[k]) for k, a in enumerate(names)},
                   {a: False for a in names}, {a: over for a in names}, infos)
@@ -100,18 +98,15 @@ class ArenaEnv(ParallelEnv):
         lines = sensor_lines(self._season.codes[0])
         return {a: lines[k] for k, a in enumerate(self.possible_agents)}
 
-    def _infos(self, over: bool) -> dict[str, dict]:
-        season = self._season
-        fitness, collisions = season.fitness[0], season.collisions[0]
-        infos = {a: {"fitness": int(fitness[k]), "collisions": int(collisions[k]),
-                     "distance": float(season.distance[0, k])}
-                 for k, a in enumerate(self.possible_agents)}
-        if over:
-            seen = season.exploration()
-            for k, a in enumerate(self.possible_agents):
-                infos[a].update(coverage=float(seen.coverage[0, k]),
-                                loop_share=finite_or_none(float(seen.loop_share[0, k])))
-        return infos
+    def _infos(self) -> dict[str, dict]:
+        measures = self._season.measures()
+        return {a: {name: plain(values[0, k].item()) for name, values in measures.items()}
+                for k, a in enumerate(self.possible_agents)}
+
+
+def plain(value: int | float) -> int | float | None:
+    """A measure as the records give it: counts as int, NaN (no value) as None."""
+    return value if isinstance(value, int) else finite_or_none(value)
 
 
 def phenotypes_of(options: dict[str, Any] | None, robots: int, arenas: int = 1) -> Phenotypes:
@@ -128,6 +123,6 @@ def phenotypes_of(options: dict[str, Any] | None, robots: int, arenas: int = 1) 
     except ValueError:
         raise ValueError(f"options: enabled must be ({robots}, 8) and levels ({robots}, 3)") \
             from None
-    if levels.min() < 0 or levels.max() > 10:
-        raise ValueError("options: levels are speed levels 0..10")
+    if levels.min() < 0 or levels.max() > MAX_SPEED_LEVEL:
+        raise ValueError(f"options: levels are speed levels 0..{MAX_SPEED_LEVEL}")
     return Phenotypes(np.array(enabled), np.array(levels))

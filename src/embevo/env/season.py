@@ -15,7 +15,7 @@ from embevo.commands import COMMAND_COUNT
 from embevo.experiment.builders import new_world
 from embevo.experiment.config import Config
 from embevo.fitness import FITNESS
-from embevo.genome import SENSOR_COUNT
+from embevo.genome import MAX_SPEED_LEVEL, SENSOR_COUNT
 from embevo.ramnet import CODE_COUNT, LINE_COUNT
 from embevo.world.arena import Arena
 from embevo.world.season import COLLISIONS, run_season
@@ -41,16 +41,18 @@ class Phenotypes:
     def default(cls, arenas: int, robots: int) -> Phenotypes:
         """Every sensor connected, every level at full speed."""
         return cls(np.ones((arenas, robots, SENSOR_COUNT), dtype=bool),
-                   np.full((arenas, robots, 3), 10, dtype=np.int64))
+                   np.full((arenas, robots, 3), MAX_SPEED_LEVEL, dtype=np.int64))
 
 
 class DrivenSeason:
-    """Replicates `ids` of `config` in one batch world, in a working season whose
-    commands come from outside: `codes` is what each robot reads now, `advance` applies
-    one command each and returns each robot's change of fitness."""
+    """Replicates `ids` of `config` under experiment seed `seed` in one batch world, in a
+    working season whose commands come from outside: `codes` is what each robot reads
+    now, `advance` applies one command each and returns each robot's change of fitness."""
 
-    def __init__(self, config: Config, arena: Arena, ids: list[int],
+    def __init__(self, config: Config, seed: int, arena: Arena, ids: list[int],
                  phenotypes: Phenotypes | None = None) -> None:
+        config = config.model_copy(update={"experiment": config.experiment.model_copy(
+            update={"seed": seed})})
         self.world = new_world(config, arena, ids)
         robots = config.population.robots
         p = phenotypes or Phenotypes.default(len(ids), robots)
@@ -93,6 +95,13 @@ class DrivenSeason:
         self.codes = self.world.read_sensors()
         return self.score[..., FITNESS] - before
 
-    def exploration(self):
-        """What the observer saw of the season so far (`BatchWorld.exploration`)."""
-        return self.world.exploration()
+    def measures(self) -> dict[str, np.ndarray]:
+        """Each robot's fitness, collisions and distance so far, (arenas, robots), and once
+        the season is over what the observer saw: coverage and loop share (NaN for a
+        season shorter than a loop window)."""
+        found = {"fitness": self.fitness, "collisions": self.collisions,
+                 "distance": self.distance.copy()}
+        if self.over:
+            seen = self.world.exploration()
+            found.update(coverage=seen.coverage.copy(), loop_share=seen.loop_share.copy())
+        return found

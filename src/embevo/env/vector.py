@@ -60,10 +60,8 @@ class ArenaVectorEnv(VectorEnv):
         return self._observations(), {}
 
     def _start(self) -> None:
-        config = self.config.model_copy(update={"experiment": self.config.experiment.model_copy(
-            update={"seed": self._seed})})
         ids = list(range(self._first, self._first + self.arenas))
-        self._season = DrivenSeason(config, self.arena, ids,
+        self._season = DrivenSeason(self.config, self._seed, self.arena, ids,
                                     phenotypes_of(self._options, self.robots, self.arenas))
         self._ended = False
 
@@ -83,13 +81,7 @@ class ArenaVectorEnv(VectorEnv):
         rewards = self._season.advance(commands.reshape(self.arenas, self.robots))
         self._ended = self._season.over
         truncations = np.full(self.num_envs, self._ended)
-        infos = {"fitness": self._season.fitness.ravel(),
-                 "collisions": self._season.collisions.ravel(),
-                 "distance": self._season.distance.ravel().copy()}
-        if self._ended:
-            seen = self._season.exploration()
-            infos.update(coverage=seen.coverage.ravel().copy(),
-                         loop_share=seen.loop_share.ravel().copy())
+        infos = {name: values.ravel() for name, values in self._season.measures().items()}
         return (self._observations(), rewards.ravel().astype(np.float64), zeros,
                 truncations, infos)
 

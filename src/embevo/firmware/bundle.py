@@ -9,7 +9,7 @@ import tempfile
 from pathlib import Path
 
 from embevo.firmware.controller import Controller
-from embevo.firmware.source import controller_sources, template
+from embevo.firmware.source import HEADER, SOURCE, controller_sources, template
 
 FIRMWARE_FILES = ("main.c", "Makefile")
 """The package's firmware files, copied beside the controller library."""
@@ -17,6 +17,11 @@ FIRMWARE_FILES = ("main.c", "Makefile")
 
 class ExportError(RuntimeError):
     """An export folder that cannot be written (the message says why)."""
+
+
+def export_names(firmware: bool = True) -> list[str]:
+    """The files an export folder holds."""
+    return [HEADER, SOURCE, *(FIRMWARE_FILES if firmware else ())]
 
 
 def export_files(controller: Controller, firmware: bool = True) -> dict[str, str]:

@@ -23,6 +23,9 @@ from embevo.radio.mqtt import LinkFaults
 from embevo.ramnet import NetworkSpec
 
 BitString = Annotated[str, Field(pattern="^[01]*$")]
+CONTROLLERS = ("python", "c")
+"""What a robot process decides with: embevo's own network, or its exported C."""
+ControllerName = Literal[CONTROLLERS]
 
 
 @dataclass(frozen=True)
@@ -60,7 +63,7 @@ class Birth:
     radio: LinkFaults
     fitness: FitnessRules
     step_seconds: float
-    controller: Literal["python", "c"] = "python"
+    controller: ControllerName = "python"
 
     def to_json(self) -> str:
         return _adapter().dump_json(self).decode()

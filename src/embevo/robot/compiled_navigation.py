@@ -15,9 +15,6 @@ from embevo.firmware.controller import Controller
 from embevo.firmware.toolchain import HostController, build_host_library
 from embevo.ramnet import NetworkSpec
 
-CONTROLLERS = ("python", "c")
-"""What a robot process decides with: embevo's own network, or its exported C."""
-
 
 class CompiledNavigation:
     """One robot's controller library, rebuilt by gcc in `folder` for each chromosome

@@ -30,10 +30,9 @@ from embevo.experiment.processes import ProcessError
 from embevo.firmware.toolchain import ToolchainError, require
 from embevo.monitor.records import DEAD
 from embevo.monitor.store import STORE_NAME, Store, StoreError
-from embevo.radio.birth import Birth, MatingTerms, bit_string
+from embevo.radio.birth import CONTROLLERS, Birth, MatingTerms, bit_string
 from embevo.radio.link import Broker, BrokerError, probe
 from embevo.radio.mqtt import LinkFaults
-from embevo.robot.compiled_navigation import CONTROLLERS
 from embevo.robot.robot import Robot
 from embevo.seeding import Stream
 from embevo.world.arena import load_arena
