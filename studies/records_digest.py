@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from embevo.experiment.config import ConfigError, load_config, parse_config
-from embevo.experiment.runner import Run
+from embevo.experiment.runs import start_run
 from embevo.monitor.store import STORE_NAME, Store, StoreError
 
 TABLES = ("robots", "seasons", "frames", "trajectories")
@@ -92,7 +92,7 @@ def main() -> None:
     except (ConfigError, StoreError, ValueError, sqlite3.DatabaseError) as error:
         sys.exit(f"error: {error}")
     with tempfile.TemporaryDirectory() as tmp:
-        run = Run.start(config, Path(tmp) / "run")
+        run = start_run(config, Path(tmp) / "run")
         run.run()
         run.close()
         db = sqlite3.connect(Path(tmp) / "run" / "records.sqlite")

@@ -31,6 +31,11 @@ class Stream(IntEnum):
     """(ROBOT, i): robot i's own choices (its mating, mutation, back-off)."""
     SELECTION = 5
     """The population's shared selection seed."""
+    TEAM_ARENA = 6
+    """(TEAM_ARENA, t): the arena of team t >= 1 of a central baseline (team 0 plays in the
+    replicate's own ARENA, so a baseline of one team meets the embedded run's arena)."""
+    CENTRAL = 7
+    """(CENTRAL, g): a central baseline's selection and variation after generation g."""
     LINK = 9
     """(LINK, i): the faults robot i's real-time radio link injects (process mode)."""
 

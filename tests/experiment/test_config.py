@@ -12,7 +12,8 @@ MOVING_VARIANTS = {"exp1-moving", "exp2-moving", "exp3-moving"}
 LITERAL_VARIANTS = {"exp1-literal", "exp2-literal", "exp3-literal"}
 READINGS = MOVING_VARIANTS | LITERAL_VARIANTS | {"exp3-held-ff"}
 REFERENCES = {"reference-hand", "reference-ff", "reference-trl", "reference-walk"}
-PRESETS = CHAPTER_PRESETS | READINGS | REFERENCES
+BASELINES = {"central-deap-6", "central-deap-60", "central-chapter-6", "central-chapter-60"}
+PRESETS = CHAPTER_PRESETS | READINGS | REFERENCES | BASELINES
 
 
 def test_the_presets_are_the_chapters_experiments_and_named_variants():
@@ -20,6 +21,14 @@ def test_the_presets_are_the_chapters_experiments_and_named_variants():
     for name in READINGS:
         variant, original = load_config(name), load_config(name.split("-", 1)[0])
         assert variant.evolution == original.evolution and variant.season == original.season
+    exp3 = load_config("exp3")
+    for name in BASELINES:
+        baseline = load_config(name)
+        assert (baseline.network, baseline.season, baseline.fitness, baseline.world) == \
+            (exp3.network, exp3.season, exp3.fitness, exp3.world)
+        robot_minutes = (baseline.experiment.generations * baseline.individuals
+                         * baseline.season.seconds / 60)
+        assert robot_minutes == 720 and baseline.central.operators in name
     moving = resolve_rules("chapter-exp1-moving")
     literal = resolve_rules("chapter-exp1")
     for n in (1, 2, 3):
@@ -126,7 +135,7 @@ def test_command_line_overrides_are_validated(tmp_path):
 
 
 def test_unknown_preset_lists_the_presets():
-    with pytest.raises(ConfigError, match="presets: exp1, exp1-hand"):
+    with pytest.raises(ConfigError, match="presets: central-chapter-6, .*, exp1, exp1-hand"):
         load_config("exp9")
 
 

@@ -7,6 +7,7 @@ import pytest
 
 from embevo.experiment.config import load_config, parse_config, preset_files
 from embevo.experiment.runner import Run, RunError
+from embevo.experiment.runs import start_run
 from tests.kits.commands import generations_done, run_in_background
 from tests.kits.runs import records, run_to_end
 
@@ -24,11 +25,12 @@ def test_every_preset_runs(tmp_path, name):
     data["experiment"]["generations"] = 2
     data["experiment"]["replicates"] = min(3, data["experiment"]["replicates"])
     data["season"]["seconds"] = 5.0
-    run = Run.start(parse_config(data), tmp_path)
+    config = parse_config(data)
+    run = start_run(config, tmp_path)
     run.run()
     rows = run.store.robot_rows()
     run.close()
-    assert len(rows) == 2 * data["population"]["robots"] * data["experiment"]["replicates"]
+    assert len(rows) == 2 * config.individuals * data["experiment"]["replicates"]
     assert {row[5] for row in rows} <= {"survive", "mate", "copy", "keep", "dead"}
 
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from embevo.experiment.runner import Run
+from embevo.experiment.runs import start_run
 from embevo.monitor.store import STORE_NAME, Store
 
 
@@ -18,6 +18,6 @@ def records(out):
 
 
 def run_to_end(config, out):
-    run = Run.start(config, out)
+    run = start_run(config, out)
     run.run()
     run.close()

@@ -221,3 +221,34 @@ def test_a_300_generation_30_replicate_run_stays_light(tmp_path, pages, monkeypa
         assert page.problems == []
     assert max(sizes.values()) < 256 * 1024, json.dumps(sizes)
     assert views.PAGE >= 300
+
+
+def test_a_central_baseline_shows_its_sixty_individuals_and_plays_its_first_team(tmp_path,
+                                                                                 pages):
+    from embevo.experiment.config import load_config, parse_config
+    from embevo.experiment.runs import start_run
+
+    data = load_config("central-deap-60").model_dump(mode="json")
+    data["experiment"]["generations"] = 2
+    data["season"]["seconds"] = 10.0
+    run = start_run(parse_config(data), tmp_path / "central")
+    run.run()
+    run.close()
+    with serving(tmp_path / "central") as server:
+        page = pages()
+        page.open(server.url)
+        try:
+            page.wait_until("window.embevo.season !== null")
+            labels = page.state("window.embevo.charts.fitness.series.map(s => s.label)")
+            robots = page.state("document.querySelectorAll('#arena .robot').length")
+            start = robots_at(page)
+            page.page.locator("#speed").select_option("1")
+            page.page.locator("#play").click()
+            page.wait_until("window.embevo.sample >= 5")
+            page.shot(tmp_path / "central.png")
+            assert page.problems == []
+            assert labels == ["generation", *(f"Robot{r}" for r in range(1, 61)), "PopAv",
+                              "best"]
+            assert robots == 6 and robots_at(page) != start
+        finally:
+            page.page.close()

@@ -28,6 +28,7 @@ from embevo.experiment.config import (
     preset_files,
 )
 from embevo.experiment.runner import Run
+from embevo.experiment.runs import resume_run, start_run
 from embevo.monitor.dashboard import HOST as DASHBOARD_HOST
 from embevo.monitor.dashboard import PORT as DASHBOARD_PORT
 from embevo.monitor.store import STORE_NAME, Store, StoreError, StoreGone
@@ -85,7 +86,7 @@ def run(
             run_as_processes(config, target, broker, time_scale, real_time, force, provenance,
                              controller)
             return
-        active = Run.start(config, target, force=force, provenance=provenance)
+        active = start_run(config, target, force=force, provenance=provenance)
     except USER_ERRORS as error:
         fail(str(error))
     say_start(experiment, config, target)
@@ -125,7 +126,7 @@ def carry_out_watched(active: Run, host: str, port: int) -> None:
 def resume(out: Annotated[Path, typer.Argument(help="The folder of a run.")]) -> None:
     """Continue a killed or unfinished run exactly where its records end."""
     try:
-        active = Run.resume(out)
+        active = resume_run(out)
     except USER_ERRORS as error:
         fail(str(error))
     total = active.config.experiment.generations
@@ -200,6 +201,9 @@ def run_as_processes(config: Config, target: Path, broker: str | None, time_scal
 
     if controller not in CONTROLLERS:
         fail(f"--controller must be one of {', '.join(CONTROLLERS)}, got {controller!r}")
+    if config.central is not None:
+        fail("--processes: a central baseline ([central]) is evolved by a host, not by "
+             "robots of their own; run it without --processes")
     total = config.experiment.generations
     started = time.perf_counter()
     try:

@@ -91,10 +91,13 @@ def channel(config: Config) -> Channel:
 
 
 def initial_chromosomes(config: Config, layout: ChromosomeLayout, spec: NetworkSpec,
-                        connectivity: np.ndarray, rng: np.random.Generator) -> list[np.ndarray]:
+                        connectivity: np.ndarray, rng: np.random.Generator,
+                        count: int | None = None) -> list[np.ndarray]:
+    """The chromosomes a population starts with: `count` of them (the team by default),
+    drawn one after another from `rng`."""
     regions = config.evolution.regions
     chromosomes = [layout.random_chromosome(regions, rng)
-                   for _ in range(config.population.robots)]
+                   for _ in range(count or config.population.robots)]
     init = config.population.init
     if init == "hand-designed" or init in CONSTANT_INITS:
         network = (hand_designed_network(spec, connectivity) if init == "hand-designed"
@@ -146,10 +149,14 @@ def new_robots(config: Config, b: int, transports: Sequence[Transport | None]) -
                 zip(chromosomes, transports, strict=True), start=1)]
 
 
-def new_world(config: Config, arena: Arena, ids: Sequence[int]) -> BatchWorld:
-    """The batch world of replicates `ids`: arena k of the batch is replicate ids[k]. An
-    arena too large for the observer's cell maps of so many robots is a ConfigError."""
-    robots = len(ids) * config.population.robots
+def new_world(config: Config, arena: Arena, ids: Sequence[int],
+              seeds: Sequence[np.random.SeedSequence] | None = None) -> BatchWorld:
+    """The batch world of replicates `ids`: arena k of the batch is replicate ids[k], or
+    one arena per seed of `seeds` when given. An arena too large for the observer's cell
+    maps of so many robots is a ConfigError."""
+    if seeds is None:
+        seeds = [child(replicate_seed(config.experiment.seed, b), Stream.ARENA) for b in ids]
+    robots = len(seeds) * config.population.robots
     cells = math.ceil(arena.width / COVER_CELL) * math.ceil(arena.height / COVER_CELL)
     need = observer_bytes(robots, cells, config.season.step)
     if need > MAX_OBSERVER_BYTES:
@@ -159,7 +166,6 @@ def new_world(config: Config, arena: Arena, ids: Sequence[int]) -> BatchWorld:
                           "replicates or a smaller arena)")
     w = config.world
     sensors = SensorModel(range_setting=w.range, noise_sd=w.noise_sd, false_rate=w.false_rate)
-    seeds = [child(replicate_seed(config.experiment.seed, b), Stream.ARENA) for b in ids]
     try:
         return BatchWorld(arena, config.fitness.resolved(), arenas=len(seeds),
                           robots=config.population.robots, seed=seeds, sensors=sensors,

@@ -9,6 +9,7 @@ in memory) is a `ConfigError` whose message names the field's path and what is a
 from __future__ import annotations
 
 import math
+import typing
 from collections.abc import Iterable
 from importlib.resources.abc import Traversable
 from pathlib import Path
@@ -24,6 +25,7 @@ from pydantic import (
     model_validator,
 )
 
+from embevo.experiment.central_config import CentralSection, central_problems
 from embevo.experiment.handdesigned import HAND_DESIGNED_GROUPS
 from embevo.experiment.references import CONSTANT_INITS
 from embevo.fitness import COMMAND_NAMES, FITNESS_PRESETS, FitnessRules, resolve_rules
@@ -226,6 +228,7 @@ class Config(_Section):
     faults: FaultsSection = FaultsSection()
     record: RecordSection = RecordSection()
     navigation: NavigationSection = NavigationSection()
+    central: CentralSection | None = None
 
     @model_validator(mode="after")
     def _runnable(self) -> Config:
@@ -236,6 +239,12 @@ class Config(_Section):
     @property
     def season_steps(self) -> int:
         return int(round(self.season.seconds / self.season.step))
+
+    @property
+    def individuals(self) -> int:
+        """Robots evaluated per replicate and generation: the team, or a central
+        baseline's whole population."""
+        return self.central.population if self.central else self.population.robots
 
 
 def runnable_problems(config: Config) -> list[str]:
@@ -261,13 +270,14 @@ def runnable_problems(config: Config) -> list[str]:
         if dead.robot > robots:
             problems.append(f"faults.dead.{i}.robot: robot {dead.robot} is not in the team "
                             f"of {robots} (allowed: 1..{robots})")
-    replicates = config.experiment.replicates
+    problems += central_problems(config)
+    replicates, individuals = config.experiment.replicates, config.individuals
     for b in config.record.trajectory_replicates:
         if b >= replicates:
             problems.append(f"record.trajectory_replicates: replicate {b} does not exist "
                             f"(allowed: 0..{replicates - 1})")
-    if replicates * robots > MAX_COMMAND_TABLES:
-        problems.append(f"experiment.replicates x population.robots = {replicates * robots}; "
+    if replicates * individuals > MAX_COMMAND_TABLES:
+        problems.append(f"experiment.replicates x robots = {replicates * individuals}; "
                         f"at most {MAX_COMMAND_TABLES} robots in one run "
                         f"({CODE_COUNT // 1024} kB of command table each)")
     rules = config.fitness.resolved()
@@ -279,10 +289,10 @@ def runnable_problems(config: Config) -> list[str]:
         problems.append(f"fitness: a season of {config.season_steps} steps could score "
                         f"{extreme:,} in magnitude under these rules; a mating call carries "
                         f"at most {MATING_CALL_FITNESS:,} (smaller points or a shorter season)")
-    ring = observer_bytes(replicates * robots, 0, config.season.step)
+    ring = observer_bytes(replicates * individuals, 0, config.season.step)
     if ring > MAX_OBSERVER_BYTES:
         problems.append(f"season.step: a {config.season.step} s step makes the observer's "
-                        f"5 s loop windows of {replicates * robots} robots {ring >> 20} MB; "
+                        f"5 s loop windows of {replicates * individuals} robots {ring >> 20} MB; "
                         f"at most {MAX_OBSERVER_BYTES >> 20} MB (a longer step or fewer "
                         "replicates)")
     recorded = len(set(config.record.trajectory_replicates))
@@ -295,13 +305,21 @@ def runnable_problems(config: Config) -> list[str]:
     return problems
 
 
+def _section_type(annotation: object) -> type[BaseModel] | None:
+    """The section a field holds (an optional section's too), None for a plain value."""
+    for candidate in (annotation, *typing.get_args(annotation)):
+        if isinstance(candidate, type) and issubclass(candidate, BaseModel):
+            return candidate
+    return None
+
+
 def _describe(error: dict, model: type[BaseModel]) -> str:
     path = ".".join(str(p) for p in error["loc"])
     if error["type"] == "extra_forbidden":
         owner: type[BaseModel] | None = model
         for part in error["loc"][:-1]:
             field = owner.model_fields.get(str(part)) if owner else None
-            owner = field.annotation if field and isinstance(field.annotation, type) else None
+            owner = _section_type(field.annotation) if field else None
         allowed = ", ".join(owner.model_fields) if owner else "see the presets"
         return f"unknown key {path!r}; allowed here: {allowed}"
     message = error["msg"].removeprefix("Value error, ")

@@ -83,10 +83,16 @@ and what the world memoises of it), mating seasons, and writing records and chec
 
 class Run:
     """A run of one experiment config into one output folder, which it holds locked.
-    `timings` adds up the seconds each phase of a generation took (PHASES)."""
+    `timings` adds up the seconds each phase of a generation took (PHASES).
+
+    This class runs the chapter's embedded GA; a config with a `[central]` section is a
+    central baseline, `experiment.central_run.CentralRun` (`experiment.runs` picks)."""
+
+    central = False
+    """Whether this kind of run is a central baseline."""
 
     def __init__(self, config: Config, arena: Arena, store: Store, world: BatchWorld,
-                 ids: tuple[int, ...], replicates: list[Replicate], generation: int,
+                 ids: tuple[int, ...], replicates: list, generation: int,
                  lock: runfolder.FolderLock, provenance: dict) -> None:
         self.config, self.arena, self.store = config, arena, store
         self.world, self.ids, self.replicates = world, ids, replicates
@@ -109,13 +115,14 @@ class Run:
         a refused run leaves an existing one exactly as it was.
         """
         ids = replicate_ids(config, replicates)
+        cls._check_kind(config)
         out = Path(out)
         refusal = (f"{out} already holds a run; use --force to overwrite it, "
                    f"or `embevo resume {out}` to continue it")
         runfolder.check_new(out, STORE_NAME, force, refusal)
         arena = load_arena(config.world.arena, config.population.robots)
-        population = [new_replicate(config, b) for b in ids]
-        world = new_world(config, arena, ids)
+        population = cls._populations(config, ids)
+        world = cls._world(config, arena, ids)
         layout = arena.layout.model_dump(mode="json")
         with runfolder.claimed(out, STORE_NAME, force, refusal,
                                lambda: runfolder.write_config(out, config, layout),
@@ -151,8 +158,25 @@ class Run:
         record = runfolder.begin_session(out)
         return cls(config, arena, store, world, ids, replicates, generation, lock, record)
 
+    @classmethod
+    def _check_kind(cls, config: Config) -> None:
+        if (config.central is not None) != cls.central:
+            kind = "a central baseline" if config.central is not None else "an embedded run"
+            raise RunError(f"{config.experiment.name} is {kind}, not a {cls.__name__} "
+                           "(start it with experiment.runs.start_run)")
+
     @staticmethod
-    def _rebuild(store: Store) -> tuple:
+    def _populations(config: Config, ids: Sequence[int]) -> list:
+        """Each replicate's population as it starts."""
+        return [new_replicate(config, b) for b in ids]
+
+    @staticmethod
+    def _world(config: Config, arena: Arena, ids: Sequence[int]) -> BatchWorld:
+        """The batch world the replicates' working seasons run in."""
+        return new_world(config, arena, ids)
+
+    @classmethod
+    def _rebuild(cls, store: Store) -> tuple:
         """Everything a resumed run needs, from its records alone (read, never written)."""
         meta = store.meta()
         if meta.get("processes") is True:
@@ -163,13 +187,14 @@ class Run:
             config = parse_config(meta["config"], str(store.path))
         except ConfigError as error:
             raise RunError(f"{error} (the stored config)") from None
+        cls._check_kind(config)
         arena = build_arena(meta["arena"], str(store.path), config.population.robots)
         try:
             ids = replicate_ids(config, meta.get("replicates"))
         except ValueError as error:
             raise RunError(f"{store.path}: {error}") from None
-        world = new_world(config, arena, ids)
-        replicates = [new_replicate(config, b) for b in ids]
+        world = cls._world(config, arena, ids)
+        replicates = cls._populations(config, ids)
         saved = store.checkpoint()
         generation = 0
         if saved is not None:

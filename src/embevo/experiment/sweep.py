@@ -27,7 +27,7 @@ from pathlib import Path
 from embevo import __version__
 from embevo.experiment import runfolder
 from embevo.experiment.config import ConfigError, parse_config
-from embevo.experiment.runner import Run
+from embevo.experiment.runs import start_run
 from embevo.experiment.study import GridPoint, Study, SweepError, grid_points, study_from_data
 from embevo.monitor.store import STORE_NAME, Store
 from embevo.monitor.sweep_store import SWEEP_STORE_NAME, SweepStore
@@ -98,7 +98,7 @@ def run_task(config: dict, replicates: Sequence[int], threads: int | None = None
 
         numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
     with tempfile.TemporaryDirectory(prefix="embevo-task-") as tmp:
-        run = Run.start(parse_config(config), Path(tmp) / "run", replicates=replicates)
+        run = start_run(parse_config(config), Path(tmp) / "run", replicates=replicates)
         try:
             run.run()
         finally:

@@ -50,10 +50,24 @@ def save(figure: Figure, out: Path, stem: str) -> list[Path]:
 
 def caption(config: dict) -> str:
     """The settings a reader needs to judge a figure."""
-    e = config["evolution"]
-    return (f"preset {config['experiment']['name']} | selection {e['selection']} | "
+    e, central = config["evolution"], config.get("central")
+    selection = (f"selection {e['selection']}" if not central else
+                 f"central GA of {central['population']}, {central['operators']} operators, "
+                 f"tournament {central['tournament_size']}, elite {central['elite']}")
+    return (f"preset {config['experiment']['name']} | {selection} | "
             f"mutation rate {e['mutation_rate']:g} | rules {config['fitness']['rules']} | "
             f"seed {config['experiment']['seed']}")
+
+
+LABELLED_LINES = 12
+"""Most robots a figure names one by one; a central population's are one entry."""
+
+
+def line_label(prefix: str, r: int, count: int) -> str:
+    """The legend entry of robot r's line (matplotlib leaves out "_" labels)."""
+    if count <= LABELLED_LINES:
+        return f"{prefix}{r + 1}"
+    return f"{prefix}1..{count}" if r == 0 else "_individual"
 
 
 def robots_plot(store: Store, title: str, replicate: int = 0) -> Figure:
@@ -65,7 +79,8 @@ def robots_plot(store: Store, title: str, replicate: int = 0) -> Figure:
     figure = new_figure(9, 4.5)
     axes = figure.add_subplot()
     for r in range(fitness.shape[1]):
-        axes.plot(generations, fitness[:, r], lw=0.8, alpha=0.8, label=f"Robot{r + 1}",
+        axes.plot(generations, fitness[:, r], lw=0.8, alpha=0.8,
+                  label=line_label("Robot", r, fitness.shape[1]),
                   color=COLOURS[r % len(COLOURS)])
     axes.plot(generations, population_curves(fitness).average, color="black", lw=2.0,
               label="PopAv")
@@ -87,7 +102,7 @@ def avrn_plot(store: Store, title: str, replicate: int = 0) -> Figure:
     figure = new_figure(9, 4.5)
     axes = figure.add_subplot()
     for r in range(score.shape[1]):
-        axes.plot(generations, score[:, r], lw=0.9, label=f"AvR{r + 1}",
+        axes.plot(generations, score[:, r], lw=0.9, label=line_label("AvR", r, score.shape[1]),
                   color=COLOURS[r % len(COLOURS)])
     axes.set(xlabel="generation", ylabel=f"AvRn (mean of {config['evolution']['window']} "
              "generations)", title=f"{title}: replicate {replicate}")

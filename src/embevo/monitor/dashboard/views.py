@@ -17,6 +17,7 @@ import numpy as np
 from embevo.commands import Command
 from embevo.fitness import COMMAND_NAMES
 from embevo.genome import ChromosomeLayout, decode, network_genes
+from embevo.monitor.budget import individuals
 from embevo.monitor.navigation import replicate_navigation, thresholds_of
 from embevo.monitor.plots import caption, stored_arena
 from embevo.monitor.records import COMMAND_COLUMNS, DEAD
@@ -68,7 +69,7 @@ def run_summary(store: Store) -> dict:
     return {"kind": "run", "name": config["experiment"]["name"], "caption": caption(config),
             "generations_planned": config["experiment"]["generations"],
             "generations_done": int(generations), "replicates": store.replicates(),
-            "robots": config["population"]["robots"],
+            "robots": individuals(config), "arena_robots": config["population"]["robots"],
             "selection": config["evolution"]["selection"],
             "maximum": rules_maximum(config),
             "season_seconds": config["season"]["seconds"], "step": config["season"]["step"],
@@ -104,7 +105,7 @@ def generations(store: Store, replicate: int, start: int = 0, stop: int | None =
     if total == 0:
         raise NotFound(f"no replicate {replicate}; recorded: {store.replicates()}")
     config = store.config_data()
-    robots = config["population"]["robots"]
+    robots = individuals(config)
     minutes = float(config["season"]["seconds"]) / 60.0
     start, stop = _page(start, stop, total)
     seen = [name if store.has_measure("robots", name) else "NULL"

@@ -179,10 +179,10 @@ function drawArena() {
   state.trails = [];
   state.bodies = [];
   const radius = state.summary.body.radius;
-  for (let r = 0; r < state.summary.robots; r++) {
+  for (let r = 0; r < state.summary.arena_robots; r++) {
     state.trails.push(element("polyline", { class: "trail", stroke: colour(r), points: "" }, world));
   }
-  for (let r = 0; r < state.summary.robots; r++) {
+  for (let r = 0; r < state.summary.arena_robots; r++) {
     const g = element("g", { class: "robot", "data-robot": r + 1 }, world);
     const beams = state.summary.sensors.angles.map(() => element("line", { class: "beam" }, g));
     const body = element("circle", { class: "body", r: radius, stroke: colour(r), fill: colour(r) }, g);
