@@ -3,12 +3,17 @@
 Run:
     .venv/bin/embevo sweep studies/baselines.toml --out results/sweep-baselines
     .venv/bin/python studies/analyse_baselines.py results/sweep-baselines
+    .venv/bin/python studies/analyse_baselines.py results/sweep-baselines \
+        --figure docs/figures/baselines.png
 Prints, as Markdown: per method, the robot-minutes of evaluation (and the robots' own
 simulated hours, mating seasons or the host's uploads included) until the population
 first navigates, the share of replicates that get there within each budget, and
 fitness and behaviour at equal budgets; each central method against Experiment 3 with the
 difference of medians, its 95 % bootstrap interval and the Mann-Whitney p-value
-(`monitor.compare`, as `embevo report --compare` gives them).
+(`monitor.compare`, as `embevo report --compare` gives them). With --figure, draws
+per method the share of replicates navigating and the median population average against
+robot-minutes of evaluation (in bins of 60 robot-minutes, ten generations of six
+robots or one of sixty).
 """
 
 from __future__ import annotations
@@ -69,6 +74,45 @@ def method_measures(view, budgets: tuple[int, ...]) -> dict[str, list[float]]:
     return out
 
 
+BIN = 60
+"""Robot-minutes per point of the figure."""
+
+
+def binned(config: dict, per_generation: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(robot-minutes at each bin's end, the mean of a (replicates, generations) array
+    over the generations of each bin and the replicates)."""
+    per_bin = max(1, generations_within(config, BIN))
+    bins = per_generation.shape[1] // per_bin
+    means = per_generation[:, :bins * per_bin].reshape(len(per_generation), bins, per_bin)
+    ends = np.array([robot_minutes(config, (k + 1) * per_bin) for k in range(bins)])
+    return ends, means.mean(axis=2)
+
+
+def draw(views: dict, path: Path) -> None:
+    """The figure of the module docstring, as a PNG at `path`."""
+    from embevo.monitor.plots import new_figure
+
+    figure = new_figure(10, 3.8)
+    share, average = figure.subplots(1, 2)
+    for name, view in views.items():
+        config = view.config_data()
+        verdicts = np.array([n.navigates for n in navigation(view)], dtype=float)
+        averages = np.array([r.average for r in curves(view)])
+        x, y = binned(config, verdicts)
+        share.plot(x, 100 * y.mean(axis=0), label=name, lw=1.2)
+        x, y = binned(config, averages)
+        average.plot(x, np.median(y, axis=0), label=name, lw=1.2)
+    share.set(xlabel="robot-minutes of evaluation", ylabel="replicates navigating (%)",
+              title="the observer's verdict")
+    average.set(xlabel="robot-minutes of evaluation", ylabel="population average",
+                title="fitness (median replicate)")
+    for axes in (share, average):
+        axes.grid(alpha=0.3)
+    average.legend(fontsize=7, loc="lower right")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(path, bbox_inches="tight")
+
+
 def table(headers: list[str], rows: list[list[str]]) -> None:
     print("| " + " | ".join(headers) + " |")
     print("|" + "---|" * len(headers))
@@ -88,7 +132,9 @@ def versus(measure: str, a: list[float], b: list[float]) -> str:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("sweep", type=Path)
-    folder = parser.parse_args().sweep
+    parser.add_argument("--figure", type=Path, help="Also draw the figure into this PNG.")
+    arguments = parser.parse_args()
+    folder = arguments.sweep
     sweep = SweepStore.open_readonly(folder / SWEEP_STORE_NAME)
     try:
         with warnings.catch_warnings():
@@ -98,6 +144,8 @@ def main() -> None:
                 "generations"]) for v in views.values())
             budgets = tuple(round(share * spent) for share in SHARES)
             methods = {name: method_measures(v, budgets) for name, v in views.items()}
+            if arguments.figure:
+                draw(views, arguments.figure)
     finally:
         sweep.close()
     embedded = methods[EMBEDDED]

@@ -172,8 +172,11 @@ def test_the_baselines_study_and_its_analysis_run_and_agree_with_the_records(tmp
     done = embevo("sweep", root / "studies" / "baselines.toml", "--replicates", "2", *grid,
                   "--workers", "1", "--out", out)
     assert done.code == 0, done.err
-    printed = subprocess.run([sys.executable, root / "studies" / "analyse_baselines.py", out],
-                             capture_output=True, text=True, check=True).stdout
+    figure = tmp_path / "figure" / "baselines.png"
+    printed = subprocess.run([sys.executable, root / "studies" / "analyse_baselines.py", out,
+                              "--figure", figure], capture_output=True, text=True,
+                             check=True).stdout
+    assert figure.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     tables = markdown_tables(printed)
     assert len(tables) == 4 and all(len(t) == 5 for t in tables)
     first = {row["method"]: row for row in tables[0]}
