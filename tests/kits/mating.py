@@ -8,7 +8,8 @@ from embevo.experiment.mating import run_mating_season
 from embevo.genome import ChromosomeLayout
 from embevo.monitor.listener import Listener
 from embevo.radio.medium import MediumConfig, SimMedium
-from embevo.robot.evolution import EvolutionaryControl, MatingRules
+from embevo.robot.evolution import MatingRules
+from embevo.robot.local_mating import mating_control
 from embevo.selection import make_strategy
 
 LAYOUT = ChromosomeLayout(196)
@@ -25,8 +26,8 @@ class Population:
         self.monitor = Listener()
         self.medium.listen(self.monitor)
         self.controls = [
-            EvolutionaryControl(i, self.rules, LAYOUT.random_chromosome(["network"], self.rng),
-                                self.medium.port(i), np.random.default_rng([seed, 2, i]))
+            mating_control(self.rules, i, LAYOUT.random_chromosome(["network"], self.rng),
+                           self.medium.port(i), np.random.default_rng([seed, 2, i]))
             for i in range(1, robots + 1)]
         for control in self.controls:
             self.medium.attach(control)

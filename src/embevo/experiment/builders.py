@@ -83,6 +83,9 @@ def mating_rules(config: Config, seed: np.random.SeedSequence,
         back_mutation_keeps_rate=e.back_mutation_reading == "keep-rate",
         shared_seed=int(child(seed, Stream.SELECTION).generate_state(1)[0]),
         channel=channel(config),
+        protocol=config.mating.protocol,
+        window=config.mating.window,
+        hops=config.mating.hops if config.mating.protocol == "gossip" else 1,
     )
 
 
@@ -117,7 +120,9 @@ def new_medium(config: Config, b: int) -> SimMedium:
     robots run in the runner or as processes in lock-step."""
     r = config.radio
     return SimMedium(MediumConfig(channel=channel(config), loss=r.loss,
-                                  corruption=r.corruption, duplication=r.duplication),
+                                  corruption=r.corruption, duplication=r.duplication,
+                                  range=r.range, carrier_sense=r.carrier_sense,
+                                  backoff=r.backoff),
                      generator(replicate_seed(config.experiment.seed, b), Stream.RADIO))
 
 

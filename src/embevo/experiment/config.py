@@ -9,7 +9,6 @@ in memory) is a `ConfigError` whose message names the field's path and what is a
 from __future__ import annotations
 
 import math
-import typing
 from collections.abc import Iterable
 from importlib.resources.abc import Traversable
 from pathlib import Path
@@ -26,6 +25,7 @@ from pydantic import (
 )
 
 from embevo.experiment.central_config import CentralSection, central_problems
+from embevo.experiment.config_errors import describe_error
 from embevo.experiment.handdesigned import HAND_DESIGNED_GROUPS
 from embevo.experiment.references import CONSTANT_INITS
 from embevo.fitness import COMMAND_NAMES, FITNESS_PRESETS, FitnessRules, resolve_rules
@@ -177,10 +177,25 @@ class WorldSection(_Section):
 
 
 class RadioSection(_Section):
+    """The simulated air; `range` unset: every robot hears every robot (the chapter)."""
+
     bit_rate: Annotated[float, Field(ge=1, le=10_000_000)] = 1200.0
     loss: Annotated[float, Field(ge=0.0, le=1.0)] = 0.0
     corruption: Annotated[float, Field(ge=0.0, le=1.0)] = 0.0
     duplication: Annotated[float, Field(ge=0.0, le=1.0)] = 0.0
+    range: Annotated[float, Field(gt=0.0, le=100_000)] | None = None
+    carrier_sense: bool = False
+    backoff: Annotated[float, Field(ge=0.0, le=10.0)] = 0.02
+
+
+class MatingSection(_Section):
+    """How robots find partners: the chapter's global round of calls in id order, or a
+    local protocol (`robot.local_mating`): `window` seconds of calls, `hops` of them for
+    gossip."""
+
+    protocol: Literal["chapter", "neighbourhood", "gossip"] = "chapter"
+    window: Annotated[float, Field(gt=0.0, le=600.0)] = 2.0
+    hops: Annotated[int, Field(ge=1, le=64)] = 3
 
 
 class DeadRobot(_Section):
@@ -225,6 +240,7 @@ class Config(_Section):
     fitness: FitnessSection = FitnessSection()
     world: WorldSection = WorldSection()
     radio: RadioSection = RadioSection()
+    mating: MatingSection = MatingSection()
     faults: FaultsSection = FaultsSection()
     record: RecordSection = RecordSection()
     navigation: NavigationSection = NavigationSection()
@@ -305,33 +321,12 @@ def runnable_problems(config: Config) -> list[str]:
     return problems
 
 
-def _section_type(annotation: object) -> type[BaseModel] | None:
-    """The section a field holds (an optional section's too), None for a plain value."""
-    for candidate in (annotation, *typing.get_args(annotation)):
-        if isinstance(candidate, type) and issubclass(candidate, BaseModel):
-            return candidate
-    return None
-
-
-def _describe(error: dict, model: type[BaseModel]) -> str:
-    path = ".".join(str(p) for p in error["loc"])
-    if error["type"] == "extra_forbidden":
-        owner: type[BaseModel] | None = model
-        for part in error["loc"][:-1]:
-            field = owner.model_fields.get(str(part)) if owner else None
-            owner = _section_type(field.annotation) if field else None
-        allowed = ", ".join(owner.model_fields) if owner else "see the presets"
-        return f"unknown key {path!r}; allowed here: {allowed}"
-    message = error["msg"].removeprefix("Value error, ")
-    return f"{path}: {message}" if path else message
-
-
 def parse_config(data: dict, source: str = "<config>") -> Config:
     """Validate a parsed TOML table."""
     try:
         return Config.model_validate(data)
     except ValidationError as error:
-        raise ConfigError(f"{source}: {_describe(error.errors()[0], Config)}") from None
+        raise ConfigError(f"{source}: {describe_error(error.errors()[0], Config)}") from None
     except RecursionError:
         raise ConfigError(f"{source}: nested too deeply") from None
 

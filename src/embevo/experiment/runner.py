@@ -315,6 +315,7 @@ class Run:
         """The mating season of the replicate in arena k, on its radio: (length in s,
         fitness by robot id)."""
         rep.medium.advance(self.config.season.seconds)
+        rep.medium.place({r.robot_id: self.world.pose[k, r.robot_id - 1, :2] for r in rep.robots})
         fitness = {r.robot_id: int(season.fitness[k, r.robot_id - 1]) for r in rep.robots}
         return run_mating_season([r.evolution for r in rep.robots], rep.medium, g,
                                  fitness), fitness

@@ -1,10 +1,17 @@
 """A simulated shared radio medium with its own clock (section 3: 418 MHz AM, 1.2 kbit/s).
 
-Every node hears every other node. A frame occupies the channel for its airtime on the
-link's `Channel` (bit rate, bits a byte with start and stop bits). Overlapping
-transmissions collide and are lost to every receiver, so a node never receives while it
-transmits (half-duplex follows: what it would hear overlaps its own frame). Each
-reception is independently lost with probability `loss`, damaged with probability
+By default every node hears every other node, as in the chapter's arena. With a `range`
+(metres) and the nodes' positions (`place`), a frame reaches only the nodes within range
+of its sender, so senders out of each other's range share the air. A frame occupies the
+channel for its airtime on the link's `Channel` (bit rate, bits a byte with start and
+stop bits). A reception is lost to a collision when the receiver also hears another
+transmission that overlaps it in time, or is itself transmitting (half-duplex): with
+every node in range of every other, two overlapping frames are lost to everyone; with a
+range, two senders that cannot hear each other both get through to their own
+neighbours, and a receiver between them (the hidden terminal) hears neither. With
+`carrier_sense`, a radio that hears the channel busy when its frame is due defers it
+until the channel is free, plus a random back-off of up to `backoff` seconds.
+Each reception is independently lost with probability `loss`, damaged with probability
 `corruption` (1 to 3 bits flipped, which CRC-16 always catches), and delivered twice
 with probability `duplication`. Dead nodes neither send nor hear. Everything random
 comes from the generator given.
@@ -14,7 +21,8 @@ from __future__ import annotations
 
 import heapq
 import itertools
-from collections.abc import Callable
+import math
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -32,21 +40,32 @@ class MediumConfig:
     corruption: float = 0.0
     duplication: float = 0.0
     duplicate_delay: float = 0.005
+    range: float | None = None
+    carrier_sense: bool = False
+    backoff: float = 0.02
 
     def __post_init__(self) -> None:
         for name in ("loss", "corruption", "duplication"):
             value = getattr(self, name)
             if not 0.0 <= value <= 1.0:
                 raise ValueError(f"radio {name} must be within 0..1, got {value}")
+        if self.range is not None and not (self.range > 0 and math.isfinite(self.range)):
+            raise ValueError(f"radio range must be a positive number of metres, got "
+                             f"{self.range}")
+        if not self.backoff >= 0:
+            raise ValueError(f"radio back-off must be at least 0 s, got {self.backoff}")
 
 
 @dataclass
 class Transmission:
+    """A frame on air; `lost_at` the nodes to which a collision loses it."""
+
     sender: int
     data: bytes
     start: float
     end: float
     collided: bool = False
+    lost_at: set[int] = field(default_factory=set)
 
 
 @dataclass
@@ -58,6 +77,7 @@ class MediumStats:
     lost: int = 0
     damaged: int = 0
     duplicated: int = 0
+    deferred: int = 0
     log: list[Transmission] = field(default_factory=list)
 
 
@@ -94,6 +114,24 @@ class SimMedium:
         self._on_air: list[Transmission] = []
         self._timers: dict[int, float | None] = {}
         self._pending = 0
+        self._positions: dict[int, tuple[float, float]] = {}
+
+    def place(self, positions: Mapping[int, tuple[float, float]]) -> None:
+        """Where each node is (metres) for the frames to come: with a range, who hears
+        whom. Nodes keep their places until placed again."""
+        self._positions.update({int(k): (float(x), float(y)) for k, (x, y) in
+                                positions.items()})
+
+    def hears(self, receiver: int, sender: int) -> bool:
+        """Whether `receiver` is within radio range of `sender`."""
+        limit = self.config.range
+        if limit is None:
+            return True
+        try:
+            (x1, y1), (x2, y2) = self._positions[receiver], self._positions[sender]
+        except KeyError as missing:
+            raise RuntimeError(f"radio range set but node {missing} was never placed") from None
+        return (x1 - x2) ** 2 + (y1 - y2) ** 2 <= limit * limit
 
     def attach(self, node: Node) -> None:
         """Put `node` on the channel; it is woken by its own `wake_at`."""
@@ -166,23 +204,49 @@ class SimMedium:
             self._pending -= 1
             return
         self._on_air = [other for other in self._on_air if other.end > tx.start]
+        if self.config.carrier_sense and self._defer(tx):
+            return
         for other in self._on_air:
-            other.collided = tx.collided = True
+            self._overlap(other, tx)
+            self._overlap(tx, other)
         self._on_air.append(tx)
         self.stats.sent += 1
         self.stats.log.append(tx)
         self.schedule(tx.end, lambda: self._end(tx))
 
+    def _defer(self, tx: Transmission) -> bool:
+        """Carrier sense: if the sender hears a frame on air, its own waits until the
+        channel is free plus a random back-off (then it listens again)."""
+        busy = [other.end for other in self._on_air if self.hears(tx.sender, other.sender)]
+        if not busy:
+            return False
+        self.stats.deferred += 1
+        start = max(busy) + self.config.backoff * float(self.rng.random())
+        airtime = tx.end - tx.start
+        tx.start, tx.end = start, start + airtime
+        self._busy_until[tx.sender] = max(self._busy_until.get(tx.sender, 0.0), tx.end)
+        self.schedule(start, lambda: self._begin(tx))
+        return True
+
+    def _overlap(self, tx: Transmission, other: Transmission) -> None:
+        """`other` overlaps `tx`: tx is lost to every node that hears other's sender, and
+        to other's sender itself, which is transmitting."""
+        tx.lost_at.add(other.sender)
+        tx.lost_at.update(n for n in self._ids if n != other.sender
+                          and self.hears(n, other.sender))
+
     def _end(self, tx: Transmission) -> None:
         self._pending -= 1
+        receivers = [n for n in self._ids if n != tx.sender and self.hears(n, tx.sender)]
+        tx.collided = any(n in tx.lost_at for n in receivers)
         if tx.collided:
             self.stats.collided += 1
         for listener in self._listeners:
             listener(tx.data, tx.end, tx.collided)
-        for node_id in self._ids:
-            if node_id == tx.sender or not self.alive(node_id, tx.end):
+        for node_id in receivers:
+            if not self.alive(node_id, tx.end):
                 continue
-            if tx.collided:
+            if node_id in tx.lost_at:
                 self.stats.lost += 1
                 continue
             self._receive(node_id, tx)

@@ -69,6 +69,9 @@ class MatingRules:
     turnaround: float = 0.02
     margin: float = 0.1
     backup_delay: float = 1.0
+    protocol: str = "chapter"
+    window: float = 2.0
+    hops: int = 1
 
     def _slot(self, kind: FrameType) -> float:
         size = frame_size(kind, len(self.evolvable))
@@ -88,7 +91,10 @@ class MatingRules:
         return self._slot(FrameType.START)
 
     def longest_season(self) -> float:
-        """An upper bound on a mating season's length, every slot timing out."""
+        """An upper bound on a mating season's length, every slot timing out (a local
+        protocol's season has a fixed length, `robot.local_mating`)."""
+        if self.protocol != "chapter":
+            return self.hops * self.window + self.margin
         return (self.robots * self.backup_delay + (self.robots + 1) * self.call_timeout
                 + (self.robots + 1) * self.done_timeout + 2 * self.start_timeout)
 

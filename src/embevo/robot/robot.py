@@ -7,7 +7,8 @@ import numpy as np
 from embevo.genome import ChromosomeLayout, network_genes
 from embevo.radio.transport import Transport
 from embevo.ramnet import NetworkSpec
-from embevo.robot.evolution import EvolutionaryControl, MatingRules
+from embevo.robot.evolution import MatingRules
+from embevo.robot.local_mating import mating_control
 from embevo.robot.motor_drive import MotorDrive
 from embevo.robot.navigation import NavigationControl
 from embevo.robot.sensor_module import SensorModule
@@ -27,7 +28,7 @@ class Robot:
                              f"the layout needs {self.layout.length}")
         self.speeds_evolved = speeds_evolved
         self.navigation = NavigationControl(spec, connectivity)
-        self.evolution = EvolutionaryControl(robot_id, rules, chromosome, transport, rng)
+        self.evolution = mating_control(rules, robot_id, chromosome, transport, rng)
         self.reconfigure()
 
     @property

@@ -261,6 +261,10 @@ def check_can_run(config: Config, out: Path, broker: Broker | None, force: bool,
                            "runs in one process only (embevo run without --processes)")
     if controller not in CONTROLLERS:
         raise ProcessError(f"controller {controller!r}: choose from {', '.join(CONTROLLERS)}")
+    if config.radio.range is not None or config.mating.protocol != "chapter":
+        field = "radio.range" if config.radio.range is not None else "mating.protocol"
+        raise ProcessError(f"{field}: a radio with range and the local mating protocols "
+                           "run in one process only (embevo run without --processes)")
     if controller == "c":
         try:
             require("gcc")
