@@ -1,36 +1,42 @@
-"""Benchmark of populations beyond six: N = 6, 24, 96 and 384 robots in the chapter's
-complex arena tiled so that the density stays the chapter's (embevo.world.tiling).
+"""Benchmark of populations beyond six: N = 6, 96, 1,014 and 10,086 robots in the
+chapter's complex arena tiled so that the density stays the chapter's
+(embevo.world.tiling).
 
 Prints two tables:
 - the working season: wall time of a 20 s season of N robots with random networks (one
-  arena, one thread), the cost per robot-step, and that cost over the cost at N = 6.
-  Robots find each other through the robot grid, so the cost per robot-step should
-  stay flat as N grows.
-- the mating season: its simulated length (the chapter's protocol calls robot after
-  robot at 1200 bit/s) and the wall time to simulate it, per N, through the runner.
-  A frame names its robot in one byte, so the protocol addresses at most 255 robots.
-Run: .venv/bin/python benchmarks/populations.py
+  arena, one thread), the cost per robot-step, that cost over the cost at N = 6, and the
+  season's speed over real time. Robots find each other through the robot grid, so the
+  cost per robot-step should stay flat as N grows. A population the observer's cell maps
+  cannot hold is reported as refused.
+- the mating season, per protocol: its simulated length and the wall time to simulate it,
+  per N, through the runner. The chapter's protocol calls robot after robot on one
+  channel every robot hears; the local protocols (`mating.protocol` neighbourhood and
+  gossip, 3 hops) use a 1 m radio range with carrier sense and 3 s call windows.
+Run: .venv/bin/python benchmarks/populations.py [--largest N]
 """
 
 from __future__ import annotations
 
+import argparse
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
-from embevo.experiment.config import load_config, parse_config
+from embevo.experiment.config import ConfigError, load_config, parse_config
 from embevo.experiment.runner import Run
 from embevo.fitness import rules_named
-from embevo.radio.frames import MAX_ROBOT_ID
 from embevo.ramnet import Networks, NetworkSpec, connectivity_matrix
 from embevo.world import BatchWorld, SensorModel, load_arena
 from embevo.world.tiling import arena_toml, population_arena
 
-POPULATIONS = (6, 24, 96, 384)
-MATING_POPULATIONS = (6, 24, 96, 216, 384)
-"""216 = 6 x 6^2: the largest tiled population the radio can address."""
+POPULATIONS = (6, 96, 1014, 10086)
+"""6 k^2 robots for k = 1, 4, 13, 41: the tiled arenas nearest 6, 100, 1,000 and 10,000."""
+MATING_POPULATIONS = (6, 96, 1014)
+PROTOCOLS = {"chapter": {}, "neighbourhood": {"window": 3.0},
+             "gossip": {"window": 3.0, "hops": 3}}
+LOCAL_RADIO = {"range": 1.0, "carrier_sense": True}
 SEASON = 20.0
 REPEATS = 3
 
@@ -55,12 +61,15 @@ def season_seconds(robots: int) -> float:
     return best
 
 
-def mating_season(robots: int, out: Path) -> tuple[float, float]:
+def mating_season(robots: int, out: Path, protocol: str) -> tuple[float, float]:
     """(simulated length in s, wall time in s) of one mating season of `robots` robots."""
     data = load_config("exp3").model_dump(mode="json")
     data["experiment"]["generations"] = 1
     data["population"]["robots"] = robots
     data["season"]["seconds"] = 2.0
+    data["mating"].update(protocol=protocol, **PROTOCOLS[protocol])
+    if protocol != "chapter":
+        data["radio"].update(LOCAL_RADIO)
     arena = out.with_suffix(".toml")
     arena.write_text(arena_toml(population_arena(load_arena("complex"), robots).layout))
     data["world"]["arena"] = str(arena)
@@ -72,26 +81,32 @@ def mating_season(robots: int, out: Path) -> tuple[float, float]:
 
 
 def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--largest", type=int, default=max(POPULATIONS),
+                        help="Skip populations above this.")
+    largest = parser.parse_args().largest
     print(f"working season, {SEASON:.0f} s, one arena at the chapter's density:")
-    print("      N   arena   wall (s)   ns per robot-step   vs N = 6")
+    print("      N   arena   wall (s)   ns per robot-step   vs N = 6   x real time")
     base = None
-    for robots in POPULATIONS:
-        wall = season_seconds(robots)
+    for robots in (n for n in POPULATIONS if n <= largest):
+        side = 2.5 * np.sqrt(robots / 6)
+        try:
+            wall = season_seconds(robots)
+        except (ConfigError, MemoryError, ValueError) as error:
+            print(f"  {robots:5d}  {side:5.1f} m  refused: {error}")
+            continue
         per_step = wall / (robots * SEASON / 0.01) * 1e9
         base = base or per_step
-        side = 2.5 * np.sqrt(robots / 6)
-        print(f"  {robots:5d}  {side:4.1f} m  {wall:9.3f}  {per_step:18.1f}  "
-              f"{per_step / base:8.2f}")
-    print("mating season (the chapter's protocol, 1200 bit/s):")
-    print("      N   simulated (s)   wall (s)")
+        print(f"  {robots:5d}  {side:5.1f} m  {wall:9.3f}  {per_step:18.1f}  "
+              f"{per_step / base:8.2f}  {SEASON / wall:11.1f}")
+    print("mating season at 1200 bit/s, per protocol:")
+    print("  protocol            N   simulated (s)   wall (s)")
     with tempfile.TemporaryDirectory() as tmp:
-        for robots in MATING_POPULATIONS:
-            if robots > MAX_ROBOT_ID:
-                print(f"  {robots:5d}   not addressable: a frame names its robot in one byte "
-                      f"(1..{MAX_ROBOT_ID})")
-                continue
-            simulated, wall = mating_season(robots, Path(tmp) / str(robots))
-            print(f"  {robots:5d}   {simulated:13.1f}   {wall:8.3f}")
+        for protocol in PROTOCOLS:
+            for robots in (n for n in MATING_POPULATIONS if n <= largest):
+                simulated, wall = mating_season(robots, Path(tmp) / f"{protocol}{robots}",
+                                                protocol)
+                print(f"  {protocol:14s} {robots:6d}   {simulated:13.1f}   {wall:8.3f}")
 
 
 if __name__ == "__main__":

@@ -203,9 +203,9 @@ ARENAS: dict[str, str | bytes] = {
     "cylinder-radius-zero": ARENA_HEAD + "[[cylinders]]\ncentre = [1.0, 1.0]\nradius = 0.0\n",
     "cylinder-radius-inf": ARENA_HEAD + "[[cylinders]]\ncentre = [1.0, 1.0]\nradius = inf\n",
     "cylinder-outside": ARENA_HEAD + "[[cylinders]]\ncentre = [0.05, 1.0]\nradius = 0.1\n",
-    "too-many-obstacles": ARENA_HEAD + "width = 50.0\nheight = 50.0\n" + "".join(
-        f"[[cylinders]]\ncentre = [{1 + (i % 40)}.0, {1 + i // 40}.0]\nradius = 0.1\n"
-        for i in range(1001)),
+    "too-many-obstacles": ARENA_HEAD + "width = 80.0\nheight = 80.0\n" + "".join(
+        f"[[cylinders]]\ncentre = [{1 + (i % 71)}.0, {1 + i // 71}.0]\nradius = 0.1\n"
+        for i in range(5001)),
     "no-room-small": ARENA_HEAD + "width = 0.4\nheight = 0.4\n",
     "no-room-crowded": ARENA_HEAD + "".join(
         f"[[boxes]]\ncentre = [{0.25 + 0.5 * (i % 5)}, {0.25 + 0.5 * (i // 5)}]\n"
@@ -358,16 +358,16 @@ def test_the_whole_corpus_has_at_least_200_inputs():
 
 
 def test_the_largest_arena_the_limits_allow_is_built_and_filled():
-    """At the limits (100 m a side, 1,000 obstacles, 64 robots) an arena still builds,
+    """At the limits (100 m a side, 5,000 obstacles, 64 robots) an arena still builds,
     places its robots and grids itself: the limits refuse only what would not finish."""
     from embevo.world.arena import MAX_OBSTACLES, MAX_SIDE, build_arena
     from embevo.world.grid import build_grid
 
     half = MAX_OBSTACLES // 2
     layout = {"name": "largest", "width": MAX_SIDE, "height": MAX_SIDE,
-              "cylinders": [{"centre": [1 + (i % 40) * 2.4, 1 + (i // 40) * 3.9],
+              "cylinders": [{"centre": [1 + (i % 50) * 1.9, 1 + (i // 50) * 1.9],
                              "radius": 0.1} for i in range(half)],
-              "boxes": [{"centre": [2 + (i % 40) * 2.4, 2 + (i // 40) * 3.9],
+              "boxes": [{"centre": [1.9 + (i % 50) * 1.9, 1.9 + (i // 50) * 1.9],
                          "size": [0.3, 0.2], "angle": 10.0} for i in range(half)]}
     arena = build_arena(layout, "largest", robots=64)
     grid = build_grid(arena, 0.36)

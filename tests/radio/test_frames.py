@@ -80,3 +80,34 @@ def test_garbage_payload_with_a_good_crc_raises_only_frame_error(kind, payload):
     except FrameError:
         return
     assert frame.seq == 1 and encode(frame) == data
+
+
+WIDE_BODIES = [Stop(7), MatingCall(700, 7, 4651, 4533.5, CHROMOSOME), Done(7, "mate", 900),
+               Done(7, "copy", 3), Start(7)]
+
+
+@pytest.mark.parametrize("body", WIDE_BODIES, ids=lambda b: type(b).__name__)
+def test_a_frame_naming_a_robot_above_255_is_wide_and_round_trips(body):
+    from embevo.radio.frames import FrameType, frame_size
+
+    frame = Frame(1000, 65535, body)
+    data = encode(frame)
+    assert data[0] & 0x80 and decode(data) == frame
+    assert len(data) == frame_size(frame.kind, len(CHROMOSOME), wide=True)
+    narrow = encode(Frame(3, 65535, body)) if getattr(body, "robot", 0) <= 255 and \
+        getattr(body, "partner", 0) <= 255 else None
+    if narrow is not None:  # the source, and the calling robot or partner, take 2 bytes
+        ids = 1 + int(frame.kind in (FrameType.MATING_CALL, FrameType.DONE))
+        assert len(data) == len(narrow) + ids and not narrow[0] & 0x80
+    if frame.kind == FrameType.MATING_CALL:
+        assert len(data) == 55 + 2  # a 2-byte source and a 2-byte calling robot
+
+
+def test_a_wide_flag_on_a_frame_of_small_ids_is_refused():
+    import struct
+
+    from embevo.radio.frames import CRC, WIDE_HEADER
+
+    head = WIDE_HEADER.pack(0x80 | 1, 3, 1, 4) + struct.pack(">I", 7)
+    with pytest.raises(FrameError, match="wide frame must name a robot above 255"):
+        decode(head + CRC.pack(crc16(head)))

@@ -2,8 +2,11 @@
 
 On air a frame is: type (1 byte), source (1), sequence number (2), payload length (2),
 payload, CRC-16/CCITT-FALSE over everything before it (2); integers big-endian.
-Chromosomes travel packed eight bits to a byte after a 2-byte bit count. Decoding bad
-bytes raises `FrameError` and nothing else.
+Chromosomes travel packed eight bits to a byte after a 2-byte bit count. A frame that
+names a robot above 255 (as source, calling robot or partner) is *wide*: its type byte
+has bit 7 set and every robot id in it takes 2 bytes, so populations of up to 65,535
+robots can be addressed while a team of the chapter's size sends the chapter's bytes.
+Decoding bad bytes raises `FrameError` and nothing else.
 """
 
 from __future__ import annotations
@@ -19,8 +22,11 @@ import numpy as np
 from embevo.selection import RoleKind
 
 HEADER = struct.Struct(">BBHH")
+WIDE_HEADER = struct.Struct(">BHHH")
 CRC = struct.Struct(">H")
 OVERHEAD = HEADER.size + CRC.size
+WIDE = 0x80
+"""The type byte's flag of a wide frame (2-byte robot ids)."""
 
 
 class FrameError(ValueError):
@@ -39,9 +45,11 @@ class FrameType(IntEnum):
 ROLES = tuple(RoleKind)
 """The roles a DONE frame can carry, by their index on air."""
 NO_PARTNER = 0
-MAX_ROBOT_ID = 0xFF
-"""Largest robot id a frame's 1-byte source (and partner) field can give: robots are
-1..255, 0 meaning no partner. The most robots one population's radio can address."""
+NARROW_ROBOT_ID = 0xFF
+"""Largest robot id a frame names in one byte; a frame naming a larger one is wide."""
+MAX_ROBOT_ID = 0xFFFF
+"""Largest robot id a wide frame's 2-byte fields can give: robots are 1..65,535, 0
+meaning no partner. The most robots one population's radio can address."""
 MAX_PAYLOAD = 0xFFFF
 """Largest payload a frame's 2-byte length field can give (bytes)."""
 MAX_CHROMOSOME_BITS = 0xFFFF
@@ -146,28 +154,38 @@ def unpack_chromosome(data: bytes) -> np.ndarray:
 
 
 _GEN = struct.Struct(">I")
-_CALL = struct.Struct(">BIid")
-_DONE = struct.Struct(">IBB")
+_CALL = (struct.Struct(">BIid"), struct.Struct(">HIid"))
+_DONE = (struct.Struct(">IBB"), struct.Struct(">IBH"))
+"""Mating call and DONE payloads, narrow and wide."""
 
 
-def _payload(body: Body) -> bytes:
+def _payload(body: Body, wide: bool) -> bytes:
     match body:
         case Stop(generation=g) | Start(generation=g) | ExperimentStart(generation=g):
             return _GEN.pack(g)
         case MatingCall():
-            return (_CALL.pack(body.robot, body.generation, body.fitness, body.score)
+            return (_CALL[wide].pack(body.robot, body.generation, body.fitness, body.score)
                     + pack_chromosome(body.chromosome))
         case Done():
-            return _DONE.pack(body.generation, ROLES.index(body.role), body.partner)
+            return _DONE[wide].pack(body.generation, ROLES.index(body.role), body.partner)
         case ExperimentStop():
             return b""
     raise TypeError(f"not a frame body: {body!r}")
 
 
+def is_wide(frame: Frame) -> bool:
+    """Whether `frame` names a robot that one byte cannot."""
+    named = (frame.source, getattr(frame.body, "robot", 0), getattr(frame.body, "partner", 0))
+    return max(named) > NARROW_ROBOT_ID
+
+
 def encode(frame: Frame) -> bytes:
     """The bytes of `frame` on air, CRC last."""
-    payload = _payload(frame.body)
-    head = HEADER.pack(frame.kind, frame.source, frame.seq & 0xFFFF, len(payload)) + payload
+    wide = is_wide(frame)
+    payload = _payload(frame.body, wide)
+    header = WIDE_HEADER if wide else HEADER
+    head = header.pack(frame.kind | (WIDE if wide else 0), frame.source, frame.seq & 0xFFFF,
+                       len(payload)) + payload
     return head + CRC.pack(crc16(head))
 
 
@@ -176,7 +194,7 @@ _GENERATION_BODIES = {FrameType.STOP: Stop, FrameType.START: Start,
 """The bodies that carry only a generation number, by frame type."""
 
 
-def _body(kind: int, payload: bytes) -> Body:
+def _body(kind: int, payload: bytes, wide: bool) -> Body:
     try:
         kind = FrameType(kind)
     except ValueError:
@@ -186,11 +204,12 @@ def _body(kind: int, payload: bytes) -> Body:
             (g,) = _GEN.unpack(payload)
             return _GENERATION_BODIES[kind](g)
         if kind == FrameType.MATING_CALL:
-            robot, generation, fitness, score = _CALL.unpack(payload[: _CALL.size])
+            call = _CALL[wide]
+            robot, generation, fitness, score = call.unpack(payload[: call.size])
             return MatingCall(robot, generation, fitness, score,
-                              unpack_chromosome(payload[_CALL.size :]))
+                              unpack_chromosome(payload[call.size :]))
         if kind == FrameType.DONE:
-            generation, role, partner = _DONE.unpack(payload)
+            generation, role, partner = _DONE[wide].unpack(payload)
             if role >= len(ROLES):
                 raise FrameError(f"unknown role {role}")
             return Done(generation, ROLES[role], partner)
@@ -217,11 +236,18 @@ def _decoded(data: bytes) -> Frame:
     (crc,) = CRC.unpack(data[-CRC.size :])
     if crc16(data[: -CRC.size]) != crc:
         raise FrameError("CRC mismatch")
-    kind, source, seq, length = HEADER.unpack(data[: HEADER.size])
-    payload = data[HEADER.size : -CRC.size]
+    wide = bool(data[0] & WIDE)
+    header = WIDE_HEADER if wide else HEADER
+    if len(data) < header.size + CRC.size:
+        raise FrameError(f"{len(data)} bytes is shorter than a wide frame")
+    kind, source, seq, length = header.unpack(data[: header.size])
+    payload = data[header.size : -CRC.size]
     if len(payload) != length:
         raise FrameError(f"payload is {len(payload)} bytes, header says {length}")
-    return Frame(source, seq, _body(kind, payload))
+    frame = Frame(source, seq, _body(kind & ~WIDE, payload, wide))
+    if is_wide(frame) != wide:
+        raise FrameError("a wide frame must name a robot above 255, a narrow one none")
+    return frame
 
 
 def airtime(data: bytes | int, bit_rate: float = 1200.0, bits_per_byte: int = 10) -> float:
@@ -232,14 +258,17 @@ def airtime(data: bytes | int, bit_rate: float = 1200.0, bits_per_byte: int = 10
 
 _FIXED_PAYLOAD = {FrameType.STOP: _GEN.size, FrameType.START: _GEN.size,
                   FrameType.EXPERIMENT_START: _GEN.size, FrameType.EXPERIMENT_STOP: 0,
-                  FrameType.DONE: _DONE.size}
+                  FrameType.DONE: _DONE[0].size}
 
 
-def frame_size(kind: FrameType, chromosome_bits: int = 0) -> int:
-    """Bytes on air of a frame of `kind` (a mating call carrying `chromosome_bits`)."""
+def frame_size(kind: FrameType, chromosome_bits: int = 0, wide: bool = False) -> int:
+    """Bytes on air of a frame of `kind` (a mating call carrying `chromosome_bits`), wide
+    (2-byte robot ids) or not."""
+    extra = (WIDE_HEADER.size - HEADER.size) if wide else 0
     if kind == FrameType.MATING_CALL:
-        return OVERHEAD + _CALL.size + 2 + (chromosome_bits + 7) // 8
-    return OVERHEAD + _FIXED_PAYLOAD[kind]
+        return OVERHEAD + extra + _CALL[wide].size + 2 + (chromosome_bits + 7) // 8
+    done = (_DONE[1].size - _DONE[0].size) if wide and kind == FrameType.DONE else 0
+    return OVERHEAD + extra + _FIXED_PAYLOAD[kind] + done
 
 
 @dataclass(frozen=True)

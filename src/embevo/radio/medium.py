@@ -115,28 +115,41 @@ class SimMedium:
         self._timers: dict[int, float | None] = {}
         self._pending = 0
         self._positions: dict[int, tuple[float, float]] = {}
+        self._in_range: dict[int, frozenset[int]] = {}
 
     def place(self, positions: Mapping[int, tuple[float, float]]) -> None:
         """Where each node is (metres) for the frames to come: with a range, who hears
         whom. Nodes keep their places until placed again."""
         self._positions.update({int(k): (float(x), float(y)) for k, (x, y) in
                                 positions.items()})
+        self._in_range.clear()
 
-    def hears(self, receiver: int, sender: int) -> bool:
-        """Whether `receiver` is within radio range of `sender`."""
+    def in_range(self, sender: int) -> frozenset[int]:
+        """The nodes within radio range of `sender` (every other node without a range),
+        worked out once per placing."""
+        found = self._in_range.get(sender)
+        if found is None:
+            found = frozenset(self._neighbours(sender))
+            self._in_range[sender] = found
+        return found
+
+    def _neighbours(self, sender: int) -> tuple[int, ...]:
         limit = self.config.range
         if limit is None:
-            return True
-        try:
-            (x1, y1), (x2, y2) = self._positions[receiver], self._positions[sender]
-        except KeyError as missing:
-            raise RuntimeError(f"radio range set but node {missing} was never placed") from None
-        return (x1 - x2) ** 2 + (y1 - y2) ** 2 <= limit * limit
+            return tuple(n for n in self._ids if n != sender)
+        missing = [n for n in (sender, *self._ids) if n not in self._positions]
+        if missing:
+            raise RuntimeError(f"radio range set but node {missing[0]} was never placed")
+        places = np.array([self._positions[n] for n in self._ids])
+        near = ((places - np.array(self._positions[sender])) ** 2).sum(axis=1) <= limit * limit
+        return tuple(n for n, close in zip(self._ids, near.tolist(), strict=True)
+                     if close and n != sender)
 
     def attach(self, node: Node) -> None:
         """Put `node` on the channel; it is woken by its own `wake_at`."""
         self._nodes[node.node_id] = node
         self._ids = tuple(sorted(self._nodes))
+        self._in_range.clear()
         self._rearm(node.node_id)
 
     def wake(self, node_id: int) -> None:
@@ -217,7 +230,8 @@ class SimMedium:
     def _defer(self, tx: Transmission) -> bool:
         """Carrier sense: if the sender hears a frame on air, its own waits until the
         channel is free plus a random back-off (then it listens again)."""
-        busy = [other.end for other in self._on_air if self.hears(tx.sender, other.sender)]
+        hears = self.in_range(tx.sender)
+        busy = [other.end for other in self._on_air if other.sender in hears]
         if not busy:
             return False
         self.stats.deferred += 1
@@ -232,12 +246,11 @@ class SimMedium:
         """`other` overlaps `tx`: tx is lost to every node that hears other's sender, and
         to other's sender itself, which is transmitting."""
         tx.lost_at.add(other.sender)
-        tx.lost_at.update(n for n in self._ids if n != other.sender
-                          and self.hears(n, other.sender))
+        tx.lost_at.update(self.in_range(other.sender))
 
     def _end(self, tx: Transmission) -> None:
         self._pending -= 1
-        receivers = [n for n in self._ids if n != tx.sender and self.hears(n, tx.sender)]
+        receivers = sorted(self.in_range(tx.sender))
         tx.collided = any(n in tx.lost_at for n in receivers)
         if tx.collided:
             self.stats.collided += 1

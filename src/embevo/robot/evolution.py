@@ -28,6 +28,7 @@ import numpy as np
 
 from embevo.operators import crossover, mutate
 from embevo.radio.frames import (
+    NARROW_ROBOT_ID,
     NO_PARTNER,
     Body,
     Channel,
@@ -74,7 +75,7 @@ class MatingRules:
     hops: int = 1
 
     def _slot(self, kind: FrameType) -> float:
-        size = frame_size(kind, len(self.evolvable))
+        size = frame_size(kind, len(self.evolvable), wide=self.robots > NARROW_ROBOT_ID)
         return self.turnaround + self.channel.airtime(size) + self.margin
 
     @cached_property

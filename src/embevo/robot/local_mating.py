@@ -18,7 +18,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from embevo.radio.frames import FrameError, FrameType, MatingCall, decode, frame_size
+from embevo.radio.frames import (
+    NARROW_ROBOT_ID,
+    FrameError,
+    FrameType,
+    MatingCall,
+    decode,
+    frame_size,
+)
 from embevo.robot.evolution import EvolutionaryControl, Phase, SeasonOutcome
 from embevo.selection import Role, RoleKind, shared_plan
 
@@ -66,8 +73,8 @@ class LocalMating(EvolutionaryControl):
             fresh = [c for r, c in self._learned.items() if r not in self._sent]
             self._outgoing = max(fresh, key=lambda c: (c.score, -c.robot), default=None)
         if self._outgoing is not None:
-            airtime = rules.channel.airtime(frame_size(FrameType.MATING_CALL,
-                                                       len(self.chromosome)))
+            airtime = rules.channel.airtime(frame_size(
+                FrameType.MATING_CALL, len(self.chromosome), rules.robots > NARROW_ROBOT_ID))
             spread = max(0.0, rules.window - airtime - rules.margin)
             self._send_at = begins + spread * float(self.rng.random())
         self._learned = {}

@@ -28,8 +28,9 @@ from embevo.tomlfiles import read_named_toml, shipped_files
 
 MAX_SIDE = 100.0
 """Largest arena side (m): 1,600 grid cells a side; the chapter's arena is 2.5 m."""
-MAX_OBSTACLES = 1000
-"""Most walls + boxes + cylinders an arena may have (building its grid stays fast)."""
+MAX_OBSTACLES = 5000
+"""Most walls + boxes + cylinders an arena may have (building its grid stays fast): 2,028
+for the complex arena tiled 13 x 13, for 1,014 robots."""
 
 
 class ArenaError(ValueError):
