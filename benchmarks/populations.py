@@ -11,7 +11,8 @@ Prints two tables:
 - the mating season, per protocol: its simulated length and the wall time to simulate it,
   per N, through the runner. The chapter's protocol calls robot after robot on one
   channel every robot hears; the local protocols (`mating.protocol` neighbourhood and
-  gossip, 3 hops) use a 1 m radio range with carrier sense and 3 s call windows.
+  gossip, 3 hops) use a 1 m radio range with carrier sense and 6 s call windows (as
+  the swarm-1000 preset).
 Run: .venv/bin/python benchmarks/populations.py [--largest N]
 """
 
@@ -34,8 +35,8 @@ from embevo.world.tiling import arena_toml, population_arena
 POPULATIONS = (6, 96, 1014, 10086)
 """6 k^2 robots for k = 1, 4, 13, 41: the tiled arenas nearest 6, 100, 1,000 and 10,000."""
 MATING_POPULATIONS = (6, 96, 1014)
-PROTOCOLS = {"chapter": {}, "neighbourhood": {"window": 3.0},
-             "gossip": {"window": 3.0, "hops": 3}}
+PROTOCOLS = {"chapter": {}, "neighbourhood": {"window": 6.0},
+             "gossip": {"window": 6.0, "hops": 3}}
 LOCAL_RADIO = {"range": 1.0, "carrier_sense": True}
 SEASON = 20.0
 REPEATS = 3

@@ -252,3 +252,31 @@ def test_a_central_baseline_shows_its_sixty_individuals_and_plays_its_first_team
             assert robots == 6 and robots_at(page) != start
         finally:
             page.page.close()
+
+
+def test_a_swarm_is_down_sampled_to_sixty_robots_and_plays_all_of_them(tmp_path, pages):
+    from embevo.experiment.config import load_config, parse_config
+    from embevo.experiment.runs import start_run
+
+    data = load_config("swarm-1000").model_dump(mode="json")
+    data["experiment"]["generations"] = 2
+    data["season"]["seconds"] = 5.0
+    run = start_run(parse_config(data), tmp_path / "swarm")
+    run.run()
+    run.close()
+    with serving(tmp_path / "swarm") as server:
+        page = pages()
+        page.open(server.url)
+        try:
+            page.wait_until("window.embevo.season !== null")
+            labels = page.state("window.embevo.charts.fitness.series.map(s => s.label)")
+            options = page.state("[...document.querySelectorAll('#robot option')]"
+                                 ".map(o => Number(o.value))")
+            robots = page.state("document.querySelectorAll('#arena .robot').length")
+            page.shot(tmp_path / "swarm.png")
+            assert page.problems == []
+            assert len(labels) == views.SHOWN_ROBOTS + 3 and labels[1] == "Robot1"
+            assert labels[-3] == "Robot1014" and options == views.shown_robots(1014)
+            assert robots == 1014
+        finally:
+            page.page.close()

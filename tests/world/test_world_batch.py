@@ -115,8 +115,8 @@ def test_bad_arenas_are_rejected_naming_the_field(data, message):
 
 
 def test_unknown_arena_name_lists_the_shipped_ones(tmp_path):
-    with pytest.raises(ArenaError, match="shipped: complex, complex-x16, complex-x4, "
-                                         "complex-x64, simple"):
+    with pytest.raises(ArenaError, match="shipped: complex, complex-x16, complex-x169, "
+                                         "complex-x4, complex-x64, simple"):
         load_arena("maze")
     with pytest.raises(ArenaError, match="does not exist"):
         load_arena(tmp_path / "missing.toml")

@@ -54,6 +54,10 @@ def caption(config: dict) -> str:
     selection = (f"selection {e['selection']}" if not central else
                  f"central GA of {central['population']}, {central['operators']} operators, "
                  f"tournament {central['tournament_size']}, elite {central['elite']}")
+    mating, radio = config.get("mating", {}), config["radio"]
+    if mating.get("protocol", "chapter") != "chapter":
+        reach = f"{radio['range']:g} m" if radio.get("range") else "everyone"
+        selection += f" | mating {mating['protocol']} within {reach}"
     return (f"preset {config['experiment']['name']} | {selection} | "
             f"mutation rate {e['mutation_rate']:g} | rules {config['fitness']['rules']} | "
             f"seed {config['experiment']['seed']}")

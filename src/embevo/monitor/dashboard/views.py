@@ -60,6 +60,18 @@ def arena_shape(store: Store) -> dict:
             "cylinders": [[float(x), float(y), float(r)] for x, y, r in arena.discs]}
 
 
+SHOWN_ROBOTS = 60
+"""Most robots the page plots one by one; a larger population shows this many, spread
+evenly over its ids (its average, best and verdict stay the whole population's)."""
+
+
+def shown_robots(count: int) -> list[int]:
+    """The robot ids the page plots for a population of `count`."""
+    if count <= SHOWN_ROBOTS:
+        return list(range(1, count + 1))
+    return [int(round(x)) for x in np.linspace(1, count, SHOWN_ROBOTS)]
+
+
 def run_summary(store: Store) -> dict:
     """What the page needs first: the run's settings, arena, robots and extent."""
     config = store.config_data()
@@ -69,7 +81,9 @@ def run_summary(store: Store) -> dict:
     return {"kind": "run", "name": config["experiment"]["name"], "caption": caption(config),
             "generations_planned": config["experiment"]["generations"],
             "generations_done": int(generations), "replicates": store.replicates(),
-            "robots": individuals(config), "arena_robots": config["population"]["robots"],
+            "robots": len(shown_robots(individuals(config))),
+            "shown_robots": shown_robots(individuals(config)),
+            "population": individuals(config), "arena_robots": config["population"]["robots"],
             "selection": config["evolution"]["selection"],
             "maximum": rules_maximum(config),
             "season_seconds": config["season"]["seconds"], "step": config["season"]["step"],
@@ -133,18 +147,20 @@ def generations(store: Store, replicate: int, start: int = 0, stop: int | None =
         average, best = np.nanmean(fitness, axis=1), np.nanmax(fitness, axis=1)
         moved = np.nanmean(distance, axis=1) / minutes
         hit = np.nanmean(collisions, axis=1) / minutes
+    shown = [r - 1 for r in shown_robots(robots)]
     return {"replicate": replicate, "start": start, "stop": stop, "total": int(total),
             "generations": list(range(start, stop)),
-            "fitness": [column(fitness[:, r], 1) for r in range(robots)],
+            "fitness": [column(fitness[:, r], 1) for r in shown],
             "average": column(average, 2), "best": column(best, 1),
             "distance_per_minute": column(moved), "collisions_per_minute": column(hit),
-            "robot_coverage": [column(coverage[:, r], 4) for r in range(robots)],
-            "robot_loop_share": [column(loops[:, r], 4) for r in range(robots)],
+            "robot_coverage": [column(coverage[:, r], 4) for r in shown],
+            "robot_loop_share": [column(loops[:, r], 4) for r in shown],
             "coverage": column(verdict.coverage[window], 4),
             "loop_share": column(verdict.loop_share[window], 4),
             "joint_coverage": column(verdict.joint_coverage[window], 4),
             "navigates": [bool(v) for v in verdict.navigates[window]],
-            "roles": roles, "partners": partners}
+            "roles": [[row[r] for r in shown] for row in roles],
+            "partners": [[row[r] for r in shown] for row in partners]}
 
 
 def season(store: Store, replicate: int, generation: int) -> dict:
@@ -194,6 +210,8 @@ def mating(store: Store, replicate: int, generation: int) -> dict:
     opened = rows[0][0] if rows else 0.0
     pairs = store.query("SELECT robot, role, partner, fitness FROM robots WHERE replicate = ? "
                         "AND generation = ? ORDER BY robot", (replicate, generation))
+    shown = set(shown_robots(individuals(config)))
+    pairs = [pair for pair in pairs if pair[0] in shown]
     return {"replicate": replicate, "generation": generation, "seconds": seconds,
             "sent": sent, "collided": collided, "lost": lost, "damaged": damaged,
             "opened": opened,

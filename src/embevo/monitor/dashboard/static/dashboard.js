@@ -104,6 +104,8 @@ function behaviourData() {
 
 const percent = (values) => values.map((v) => (v === null ? null : 100 * v));
 
+const shownId = (r) => state.summary.shown_robots[r];
+
 function observerData() {
   const d = state.data;
   return [d.generations.map((g) => g + 1), percent(d.coverage), percent(d.joint_coverage),
@@ -117,7 +119,7 @@ function drawCharts() {
                    cursor: { drag: { x: false, y: false } } };
   const series = [{ label: "generation" }];
   for (let r = 0; r < robots; r++) {
-    series.push({ label: `Robot${r + 1}`, stroke: colour(r), width: 1 });
+    series.push({ label: `Robot${shownId(r)}`, stroke: colour(r), width: 1 });
   }
   series.push({ label: "PopAv", stroke: "#000", width: 2.5 });
   series.push({ label: "best", stroke: "#555", width: 1, dash: [6, 4] });
@@ -330,12 +332,14 @@ function showMating(m) {
   const xOf = (t) => 40 + ((width - 50) * t) / end;
   for (let r = 0; r <= robots; r++) {
     const text = element("text", { x: 0, y: 12 + rowHeight * r }, svg);
-    text.textContent = r === 0 ? "?" : `R${r}`;
+    text.textContent = r === 0 ? "?" : `R${shownId(r - 1)}`;
   }
+  const rowOf = new Map(state.summary.shown_robots.map((id, r) => [id, r + 1]));
   m.frames.forEach((f) => {
-    const row = f.source < 0 ? 0 : f.source;
+    const row = f.source < 0 ? 0 : rowOf.get(f.source);
+    if (row === undefined) return;
     const rect = element("rect", { class: `frame ${f.kind}`, x: xOf(f.time), y: 4 + rowHeight * row,
-      width: Math.max(1.5, xOf(f.time + f.airtime) - xOf(f.time)), height: rowHeight - 2,
+      width: Math.max(1.5, xOf(f.time + f.airtime) - xOf(f.time)), height: Math.max(0.5, rowHeight - 2),
       fill: f.damaged ? "#d62728" : f.source > 0 ? colour(f.source - 1) : "#999" }, svg);
     const tip = element("title", {}, rect);
     tip.textContent = `${f.kind} from ${f.source > 0 ? `robot ${f.source}` : "?"} at ` +
@@ -365,14 +369,15 @@ function drawLineage() {
   const height = 120 / robots;
   for (let r = 0; r < robots; r++) {
     const label = element("text", { x: 0, y: height * (r + 0.8) }, svg);
-    label.textContent = `R${r + 1}`;
+    label.textContent = `R${shownId(r)}`;
   }
+  const slot = new Map(state.summary.shown_robots.map((id, r) => [id, r]));
   for (let i = 0; i < n; i++) {
     for (let r = 0; r < robots; r++) {
       const role = d.roles[i][r];
       const partner = d.partners[i][r];
-      const donor = (role === "mate" || role === "copy") && partner ? partner - 1 : r;
-      const attributes = { x: 30 + i * cell, y: r * height, width: cell, height: height - 1,
+      const donor = (role === "mate" || role === "copy") && partner ? (slot.get(partner) ?? partner - 1) : r;
+      const attributes = { x: 30 + i * cell, y: r * height, width: cell, height: Math.max(0.5, height - 1),
                            fill: role === "dead" ? "#eee" : colour(donor) };
       if (role === "survive" && cell >= 3) Object.assign(attributes, { stroke: "#000", "stroke-width": 0.5 });
       element("rect", attributes, svg);
@@ -510,7 +515,7 @@ async function showRun(summary) {
     choice.appendChild(option);
   }
   $("replicate-choice").hidden = summary.replicates.length < 2;
-  for (let r = 1; r <= summary.robots; r++) {
+  for (const r of summary.shown_robots) {
     const option = document.createElement("option");
     option.value = r;
     option.textContent = r;
