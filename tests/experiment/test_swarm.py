@@ -86,3 +86,41 @@ def test_a_swarm_generation_stays_within_its_stated_record_size(through):
         db.close()
     for g, robots in per_generation:
         assert robots + frames[g] < RECORD_BYTES
+
+
+def test_the_swarm_study_and_its_analysis_agree_with_the_records(tmp_path):
+    """studies/swarms-6.toml made small: the analysis prints a row per protocol, and what
+    it says of kept robots and collided frames is what the records hold."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from tests.kits.commands import markdown_tables
+
+    root = Path(__file__).resolve().parents[2]
+    out = tmp_path / "sweep"
+    done = embevo("sweep", root / "studies" / "swarms-6.toml", "--replicates", "2",
+                  "--generations", "3", "--grid", "season.seconds=5.0", "--workers", "1",
+                  "--out", out)
+    assert done.code == 0, done.err
+    figure = tmp_path / "swarms.png"
+    printed = subprocess.run([sys.executable, root / "studies" / "analyse_swarms.py", out,
+                              "--figure", figure], capture_output=True, text=True,
+                             check=True).stdout
+    assert figure.read_bytes()[:4] == b"\x89PNG"
+    verdicts, diversity = markdown_tables(printed)
+    assert [r["protocol"] for r in verdicts] == ["chapter", "gossip", "neighbourhood"]
+    assert [r["protocol"] for r in diversity] == ["chapter", "gossip", "neighbourhood"]
+    db = sqlite3.connect(f"file:{out / 'sweep.sqlite'}?mode=ro", uri=True)
+    try:
+        points = dict(db.execute("SELECT label, point FROM points").fetchall())
+        for row in verdicts:
+            point = points[f"exp3 [{row['protocol']}] season.seconds=5.0"]
+            sent, collided = db.execute("SELECT sum(frames_sent), sum(frames_collided) FROM "
+                                        "seasons WHERE point = ?", (point,)).fetchone()
+            kept = db.execute("SELECT avg(role = 'keep') FROM robots WHERE point = ?",
+                              (point,)).fetchone()[0]
+            assert (collided == 0) == row["frames collided %"].startswith("0 ")
+            assert (kept == 0) == row["kept (heard no call) %"].startswith("0 ")
+    finally:
+        db.close()

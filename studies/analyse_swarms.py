@@ -1,0 +1,200 @@
+"""The tables and figure of docs/swarms.md, from the swarm studies' sweeps.
+
+Run:
+    .venv/bin/embevo sweep studies/swarms-6.toml --out results/sweep-swarms-6
+    .venv/bin/embevo sweep studies/swarms-96.toml --out results/sweep-swarms-96
+    .venv/bin/embevo sweep studies/swarms-1014.toml --out results/sweep-swarms-1014
+    .venv/bin/python studies/analyse_swarms.py results/sweep-swarms-6 \\
+        results/sweep-swarms-96 results/sweep-swarms-1014 --figure docs/figures/swarms.png
+Prints, as Markdown, per population size and mating protocol: the navigation verdict
+(replicates navigating at the last generation and in any generation, the share of
+generations navigating), the population average, the mating season (radio seconds, the
+share of frames lost to a collision at some radio, the share of robots that heard no call
+and kept their chromosome), and diversity: the share of distinct chromosomes and the
+gene diversity (the mean over evolvable bits of 2 p (1 - p), p the share of robots with
+the bit set: the chance two robots differ there) at generations 1, 60 and the last. Each
+local protocol is compared with the chapter's at the same size (difference of medians,
+95 % bootstrap interval, Mann-Whitney p; `monitor.compare`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from embevo.genome import ChromosomeLayout
+from embevo.monitor.compare import compare
+from embevo.monitor.navigation import navigation
+from embevo.monitor.stats import curves, median_iqr
+from embevo.monitor.sweep_store import SWEEP_STORE_NAME, SweepStore
+
+SHOWN = (1, 60)
+"""Generations (1-based) whose diversity is shown, with the last."""
+
+
+def shown_generations(last: int) -> list[tuple[str, int]]:
+    """(column label, generation) of the diversity shown: SHOWN that the runs have, and
+    the last."""
+    return [*((str(g), g) for g in SHOWN if g < last), ("last", last)]
+
+
+def fmt(values, digits: int = 0, scale: float = 1.0) -> str:
+    values = [scale * v for v in values if v == v]
+    if not values:
+        return "-"
+    median, q1, q3 = median_iqr(values)
+    return f"{median:.{digits}f} [{q1:.{digits}f}, {q3:.{digits}f}]"
+
+
+def diversity(sweep: SweepStore, point: int, replicate: int,
+              evolvable: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per generation: the share of distinct chromosomes and the gene diversity."""
+    rows = sweep.query("SELECT generation, chromosome FROM robots WHERE point = ? AND "
+                       "replicate = ? ORDER BY generation, robot", (point, replicate))
+    by_generation: dict[int, list[bytes]] = {}
+    for g, blob in rows:
+        by_generation.setdefault(g, []).append(blob)
+    distinct, genes = [], []
+    for g in sorted(by_generation):
+        blobs = by_generation[g]
+        distinct.append(len(set(blobs)) / len(blobs))
+        bits = np.frombuffer(b"".join(blobs), dtype=np.uint8).reshape(len(blobs), -1)
+        p = bits[:, evolvable].mean(axis=0)
+        genes.append(float((2 * p * (1 - p)).mean()))
+    return np.array(distinct), np.array(genes)
+
+
+def point_measures(sweep: SweepStore, point: int) -> dict[str, list[float]]:
+    view = sweep.view(point)
+    config = view.config_data()
+    n = config["network"]
+    layout = ChromosomeLayout(n["groups"] * n["neurons"] * 2 ** n["inputs"])
+    evolvable = layout.evolvable_mask(config["evolution"]["regions"])
+    reps, seen = curves(view), navigation(view)
+    last = min(len(r.average) for r in reps)
+    out: dict[str, list[float]] = {}
+
+    def put(key: str, value: float) -> None:
+        out.setdefault(key, []).append(float(value))
+
+    for b, r, v in zip(view.replicates(), reps, seen, strict=True):
+        put("average", r.average[last - 1])
+        put("navigates", v.navigates[last - 1])
+        put("navigated", v.navigates[:last].any())
+        put("navigating share", v.navigates[:last].mean())
+        seasons = sweep.query("SELECT mating_seconds, frames_sent, frames_collided FROM "
+                              "seasons WHERE point = ? AND replicate = ?", (point, b))
+        put("mating seconds", np.median([s[0] for s in seasons]))
+        put("collided", sum(s[2] for s in seasons) / max(1, sum(s[1] for s in seasons)))
+        roles = sweep.query("SELECT role = 'keep' FROM robots WHERE point = ? AND "
+                            "replicate = ?", (point, b))
+        put("kept", np.mean([k for (k,) in roles]))
+        distinct, genes = diversity(sweep, point, b, evolvable)
+        for label, g in shown_generations(last):
+            put(f"distinct@{label}", distinct[g - 1])
+            put(f"genes@{label}", genes[g - 1])
+    out["last"] = [last]
+    out["robots"] = [config["population"]["robots"]]
+    return out
+
+
+def versus(a: list[float], b: list[float]) -> str:
+    try:
+        c = compare("", a, b)
+    except ValueError:
+        return "-"
+    return f"{c.difference:+.1f} [{c.low:+.1f}, {c.high:+.1f}], p = {c.p_value:.2g}"
+
+
+def table(headers: list[str], rows: list[list[str]]) -> None:
+    print("| " + " | ".join(headers) + " |")
+    print("|" + "---|" * len(headers))
+    for row in rows:
+        print("| " + " | ".join(row) + " |")
+    print()
+
+
+def draw(found: dict, path: Path) -> None:
+    """Population average and gene diversity over generations, one line per size and
+    protocol (medians over replicates)."""
+    from embevo.monitor.plots import new_figure
+
+    figure = new_figure(10, 3.8)
+    fitness_axes, genes_axes = figure.subplots(1, 2)
+    for (robots, protocol), (averages, genes) in found.items():
+        label = f"N = {robots}, {protocol}"
+        style = {"chapter": "-", "neighbourhood": "--", "gossip": ":"}[protocol]
+        x = np.arange(1, averages.shape[1] + 1)
+        fitness_axes.plot(x, np.median(averages, axis=0), style, lw=1.2, label=label)
+        genes_axes.plot(x, np.median(genes, axis=0), style, lw=1.2, label=label)
+    fitness_axes.set(xlabel="generation", ylabel="population average",
+                     title="fitness (median replicate)")
+    genes_axes.set(xlabel="generation", ylabel="gene diversity",
+                   title="how often two robots differ in a bit")
+    for axes in (fitness_axes, genes_axes):
+        axes.grid(alpha=0.3)
+    genes_axes.legend(fontsize=7)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(path, bbox_inches="tight")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("sweeps", type=Path, nargs="+")
+    parser.add_argument("--figure", type=Path, help="Also draw the figure into this PNG.")
+    arguments = parser.parse_args()
+    results, curves_found = {}, {}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        for folder in arguments.sweeps:
+            sweep = SweepStore.open_readonly(folder / SWEEP_STORE_NAME)
+            try:
+                for p in sweep.points():
+                    protocol = p.config["mating"]["protocol"]
+                    m = point_measures(sweep, p.point)
+                    key = (int(m["robots"][0]), protocol)
+                    results[key] = m
+                    view = sweep.view(p.point)
+                    config = view.config_data()
+                    n = config["network"]
+                    evolvable = ChromosomeLayout(n["groups"] * n["neurons"] * 2 ** n[
+                        "inputs"]).evolvable_mask(config["evolution"]["regions"])
+                    curves_found[key] = (
+                        np.array([r.average for r in curves(view)]),
+                        np.array([diversity(sweep, p.point, b, evolvable)[1]
+                                  for b in view.replicates()]))
+            finally:
+                sweep.close()
+    print("Median [IQR] over replicates; against the chapter's protocol at the same size: "
+          "difference of medians [95 % bootstrap], Mann-Whitney p\n")
+    rows = []
+    for (robots, protocol), m in sorted(results.items()):
+        reps, last = len(m["average"]), int(m["last"][0])
+        chapter = results.get((robots, "chapter"))
+        rows.append([str(robots), protocol, str(reps), str(last),
+                     f"{int(sum(m['navigates']))}/{reps}", f"{int(sum(m['navigated']))}/{reps}",
+                     fmt(m["navigating share"], 0, 100), fmt(m["average"]),
+                     "" if chapter is None or protocol == "chapter" else
+                     versus(m["average"], chapter["average"]),
+                     fmt(m["mating seconds"], 1), fmt(m["collided"], 0, 100),
+                     fmt(m["kept"], 0, 100)])
+    table(["N", "protocol", "reps", "gens", "navigating at the end", "navigated at all",
+           "generations navigating %", "average at the end", "average - chapter",
+           "mating s", "frames collided %", "kept (heard no call) %"], rows)
+    rows = []
+    for (robots, protocol), m in sorted(results.items()):
+        last = int(m["last"][0])
+        labels = [label for label, _ in shown_generations(last)]
+        rows.append([str(robots), protocol, *(fmt(m[f"distinct@{g}"], 0, 100) for g in labels),
+                     *(fmt(m[f"genes@{g}"], 3) for g in labels)])
+    table(["N", "protocol", *(f"distinct % @{g}" for g in labels),
+           *(f"gene diversity @{g}" for g in labels)], rows)
+    if arguments.figure:
+        draw(curves_found, arguments.figure)
+
+
+if __name__ == "__main__":
+    main()
