@@ -24,9 +24,11 @@ from pathlib import Path
 
 import numpy as np
 
+from embevo.cli.reporting import print_table
 from embevo.monitor.budget import generations_within, robot_minutes, robots_clock
 from embevo.monitor.compare import compare
 from embevo.monitor.navigation import first_navigating, navigation
+from embevo.monitor.report_rows import median_iqr as median_iqr_text
 from embevo.monitor.stats import curves, median_iqr
 from embevo.monitor.sweep_store import SWEEP_STORE_NAME, SweepStore
 
@@ -36,12 +38,9 @@ SHARES = (0.25, 0.5, 1.0)
 EMBEDDED = "exp3"
 
 
-def fmt(values, digits: int = 0, scale: float = 1.0) -> str:
-    values = [scale * v for v in values if v == v]
-    if not values:
-        return "-"
-    median, q1, q3 = median_iqr(values)
-    return f"{median:.{digits}f} [{q1:.{digits}f}, {q3:.{digits}f}]"
+def fmt(values: list[float], digits: int = 0, scale: float = 1.0) -> str:
+    """Median [IQR] of the finite values, as `embevo report` writes it."""
+    return median_iqr_text(median_iqr(values), digits, scale)
 
 
 def method_measures(view, budgets: tuple[int, ...]) -> dict[str, list[float]]:
@@ -114,10 +113,8 @@ def draw(views: dict, path: Path) -> None:
 
 
 def table(headers: list[str], rows: list[list[str]]) -> None:
-    print("| " + " | ".join(headers) + " |")
-    print("|" + "---|" * len(headers))
-    for row in rows:
-        print("| " + " | ".join(row) + " |")
+    """A Markdown table, then a blank line."""
+    print_table(headers, rows, True, "")
     print()
 
 

@@ -25,9 +25,11 @@ from pathlib import Path
 
 import numpy as np
 
+from embevo.cli.reporting import print_table
 from embevo.genome import ChromosomeLayout
 from embevo.monitor.compare import compare
 from embevo.monitor.navigation import navigation
+from embevo.monitor.report_rows import median_iqr as median_iqr_text
 from embevo.monitor.stats import curves, median_iqr
 from embevo.monitor.sweep_store import SWEEP_STORE_NAME, SweepStore
 
@@ -41,12 +43,9 @@ def shown_generations(last: int) -> list[tuple[str, int]]:
     return [*((str(g), g) for g in SHOWN if g < last), ("last", last)]
 
 
-def fmt(values, digits: int = 0, scale: float = 1.0) -> str:
-    values = [scale * v for v in values if v == v]
-    if not values:
-        return "-"
-    median, q1, q3 = median_iqr(values)
-    return f"{median:.{digits}f} [{q1:.{digits}f}, {q3:.{digits}f}]"
+def fmt(values: list[float], digits: int = 0, scale: float = 1.0) -> str:
+    """Median [IQR] of the finite values, as `embevo report` writes it."""
+    return median_iqr_text(median_iqr(values), digits, scale)
 
 
 def diversity(sweep: SweepStore, point: int, replicate: int,
@@ -110,10 +109,8 @@ def versus(a: list[float], b: list[float]) -> str:
 
 
 def table(headers: list[str], rows: list[list[str]]) -> None:
-    print("| " + " | ".join(headers) + " |")
-    print("|" + "---|" * len(headers))
-    for row in rows:
-        print("| " + " | ".join(row) + " |")
+    """A Markdown table, then a blank line."""
+    print_table(headers, rows, True, "")
     print()
 
 

@@ -6,15 +6,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from embevo.experiment.central_run import CentralRun
 from embevo.experiment.config import ConfigError, load_config, parse_config
 from embevo.experiment.runner import Run, RunError
-from embevo.experiment.runs import resume_run, start_run
 from embevo.experiment.sweep import run_task
 from embevo.monitor.dashboard import views
 from embevo.monitor.navigation import navigation
 from embevo.monitor.store import STORE_NAME, Store
 from tests.kits.commands import assert_refused, embevo, markdown_tables
-from tests.kits.runs import records, run_to_end
+from tests.kits.runs import killed_and_resumed, records, run_to_end
 
 
 def small(name: str, generations: int = 3, seconds: float = 10.0, **experiment) -> dict:
@@ -62,14 +62,8 @@ def test_a_population_of_sixty_is_recorded_whole_and_judged_like_a_team(tmp_path
 def test_a_killed_baseline_resumes_to_the_records_of_one_that_ran_through(tmp_path):
     config = parse_config(small("central-chapter-60", generations=4, seconds=5.0))
     run_to_end(config, tmp_path / "through")
-    first = start_run(config, tmp_path / "killed")
-    first.step()
-    first.step()
-    first.close("interrupted")
-    resumed = resume_run(tmp_path / "killed")
-    assert isinstance(resumed, type(first)) and resumed.generation == 2
-    resumed.run()
-    resumed.close()
+    resumed = killed_and_resumed(config, tmp_path / "killed", 2)
+    assert isinstance(resumed, CentralRun)
     assert records(tmp_path / "killed") == records(tmp_path / "through")
 
 

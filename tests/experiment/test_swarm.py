@@ -9,12 +9,11 @@ import sqlite3
 import pytest
 
 from embevo.experiment.config import load_config, parse_config
-from embevo.experiment.runs import resume_run, start_run
 from embevo.experiment.sweep import run_task
 from embevo.monitor.dashboard import views
 from embevo.monitor.store import STORE_NAME, Store
 from tests.kits.commands import embevo
-from tests.kits.runs import records, run_to_end
+from tests.kits.runs import killed_and_resumed, records, run_to_end
 
 ROBOTS = 1014
 RECORD_BYTES = 1_500_000
@@ -37,12 +36,7 @@ def through(tmp_path_factory):
 
 
 def test_a_swarm_resumes_to_the_records_of_one_that_ran_through(through, tmp_path):
-    first = start_run(parse_config(swarm()), tmp_path / "killed")
-    first.step()
-    first.close("interrupted")
-    resumed = resume_run(tmp_path / "killed")
-    resumed.run()
-    resumed.close()
+    killed_and_resumed(parse_config(swarm()), tmp_path / "killed", 1)
     assert records(tmp_path / "killed") == records(through)
     robots, frames, seasons, _ = records(through)
     assert len(robots) == 3 * ROBOTS and {r[2] for r in robots} == set(range(1, ROBOTS + 1))

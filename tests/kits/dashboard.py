@@ -51,6 +51,21 @@ def recorded_run(out: Path, generations: int = 6, replicates: int = 1) -> Path:
     return out
 
 
+def preset_run(out: Path, preset: str, generations: int, seconds: float) -> Path:
+    """A preset's run made short (fewer and shorter seasons), to its end."""
+    from embevo.experiment.runs import start_run
+
+    data = load_config(preset).model_dump(mode="json")
+    data["experiment"]["generations"] = generations
+    data["season"]["seconds"] = seconds
+    run = start_run(parse_config(data), out)
+    try:
+        run.run()
+    finally:
+        run.close()
+    return out
+
+
 @contextlib.contextmanager
 def paced_run(out: Path, generations: int, pause: float) -> Iterator[threading.Thread]:
     """A run recording one generation every `pause` seconds or so, on a thread: a run in

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from embevo.experiment.runs import start_run
+from embevo.experiment.runs import resume_run, start_run
 from embevo.monitor.store import STORE_NAME, Store
 
 
@@ -21,3 +21,17 @@ def run_to_end(config, out):
     run = start_run(config, out)
     run.run()
     run.close()
+
+
+def killed_and_resumed(config, out, steps: int):
+    """A run of `config` in `out` stopped after `steps` generations (as a kill leaves it),
+    then resumed to its end; the resumed run (closed)."""
+    first = start_run(config, out)
+    for _ in range(steps):
+        first.step()
+    first.close("interrupted")
+    resumed = resume_run(out)
+    assert resumed.generation == steps
+    resumed.run()
+    resumed.close()
+    return resumed

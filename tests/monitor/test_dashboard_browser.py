@@ -18,6 +18,7 @@ from tests.kits.dashboard import (
     browser_page,
     large_store,
     paced_run,
+    preset_run,
     recorded_run,
     recorded_sweep,
     serving,
@@ -225,16 +226,7 @@ def test_a_300_generation_30_replicate_run_stays_light(tmp_path, pages, monkeypa
 
 def test_a_central_baseline_shows_its_sixty_individuals_and_plays_its_first_team(tmp_path,
                                                                                  pages):
-    from embevo.experiment.config import load_config, parse_config
-    from embevo.experiment.runs import start_run
-
-    data = load_config("central-deap-60").model_dump(mode="json")
-    data["experiment"]["generations"] = 2
-    data["season"]["seconds"] = 10.0
-    run = start_run(parse_config(data), tmp_path / "central")
-    run.run()
-    run.close()
-    with serving(tmp_path / "central") as server:
+    with serving(preset_run(tmp_path / "central", "central-deap-60", 2, 10.0)) as server:
         page = pages()
         page.open(server.url)
         try:
@@ -255,16 +247,7 @@ def test_a_central_baseline_shows_its_sixty_individuals_and_plays_its_first_team
 
 
 def test_a_swarm_is_down_sampled_to_sixty_robots_and_plays_all_of_them(tmp_path, pages):
-    from embevo.experiment.config import load_config, parse_config
-    from embevo.experiment.runs import start_run
-
-    data = load_config("swarm-1000").model_dump(mode="json")
-    data["experiment"]["generations"] = 2
-    data["season"]["seconds"] = 5.0
-    run = start_run(parse_config(data), tmp_path / "swarm")
-    run.run()
-    run.close()
-    with serving(tmp_path / "swarm") as server:
+    with serving(preset_run(tmp_path / "swarm", "swarm-1000", 2, 5.0)) as server:
         page = pages()
         page.open(server.url)
         try:

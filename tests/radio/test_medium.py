@@ -3,17 +3,7 @@ import pytest
 
 from embevo.radio.frames import Frame, Stop, decode, encode
 from embevo.radio.medium import MediumConfig, SimMedium
-
-
-class Recorder:
-    def __init__(self, node_id):
-        self.node_id, self.got, self.wake_at = node_id, [], None
-
-    def on_frame(self, data, now):
-        self.got.append((now, data))
-
-    def on_timer(self, now):
-        pass
+from tests.kits.radio import Recorder
 
 
 def medium_with(nodes, seed=0, **config):

@@ -10,21 +10,11 @@ import pytest
 from embevo.experiment.config import ConfigError, load_config, parse_config
 from embevo.radio.frames import Frame, Stop, encode
 from embevo.radio.medium import MediumConfig, SimMedium
-from tests.kits.runs import records, run_to_end
+from tests.kits.radio import Recorder
+from tests.kits.runs import killed_and_resumed, records, run_to_end
 
 FRAME = encode(Frame(1, 1, Stop(0)))
 AIRTIME = len(FRAME) * 10 / 1200
-
-
-class Recorder:
-    def __init__(self, node_id):
-        self.node_id, self.got, self.wake_at = node_id, [], None
-
-    def on_frame(self, data, now):
-        self.got.append((now, data))
-
-    def on_timer(self, now):
-        pass
 
 
 def placed(positions: list[tuple[float, float]], **config):
@@ -143,8 +133,6 @@ def test_robot_processes_refuse_a_radio_with_range(tmp_path):
 
 
 def test_a_gossip_run_with_range_resumes_to_the_records_of_one_that_ran_through(tmp_path):
-    from embevo.experiment.runs import resume_run, start_run
-
     data = load_config("exp3").model_dump(mode="json")
     data["experiment"]["generations"] = 4
     data["season"]["seconds"] = 5.0
@@ -152,13 +140,7 @@ def test_a_gossip_run_with_range_resumes_to_the_records_of_one_that_ran_through(
     data["mating"].update(protocol="gossip", hops=2, window=3.0)
     config = parse_config(data)
     run_to_end(config, tmp_path / "through")
-    first = start_run(config, tmp_path / "killed")
-    first.step()
-    first.step()
-    first.close("interrupted")
-    resumed = resume_run(tmp_path / "killed")
-    resumed.run()
-    resumed.close()
+    killed_and_resumed(config, tmp_path / "killed", 2)
     through = records(tmp_path / "through")
     assert records(tmp_path / "killed") == through
     assert {r[5] for r in through[0]} >= {"survive", "keep"}

@@ -22,29 +22,25 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from enum import StrEnum
-from functools import cached_property
 
 import numpy as np
 
 from embevo.operators import crossover, mutate
 from embevo.radio.frames import (
-    NARROW_ROBOT_ID,
     NO_PARTNER,
     Body,
-    Channel,
     Done,
     Frame,
     FrameError,
-    FrameType,
     MatingCall,
     Start,
     Stop,
     decode,
     encode,
-    frame_size,
 )
 from embevo.radio.transport import Transport
-from embevo.selection import Role, RoleKind, Strategy, shared_plan
+from embevo.robot.mating_rules import MatingRules
+from embevo.selection import Role, RoleKind, shared_plan
 
 
 class Phase(StrEnum):
@@ -53,51 +49,6 @@ class Phase(StrEnum):
     CALLS = "calls"
     DONES = "dones"
     WAIT_START = "wait-start"
-
-
-@dataclass(frozen=True)
-class MatingRules:
-    """What every robot of a population agrees on before the experiment starts."""
-
-    robots: int
-    strategy: Strategy
-    mutation_rate: float
-    evolvable: np.ndarray
-    back_mutation: bool = False
-    back_mutation_keeps_rate: bool = False
-    shared_seed: int = 0
-    channel: Channel = Channel()
-    turnaround: float = 0.02
-    margin: float = 0.1
-    backup_delay: float = 1.0
-    protocol: str = "chapter"
-    window: float = 2.0
-    hops: int = 1
-
-    def _slot(self, kind: FrameType) -> float:
-        size = frame_size(kind, len(self.evolvable), wide=self.robots > NARROW_ROBOT_ID)
-        return self.turnaround + self.channel.airtime(size) + self.margin
-
-    @cached_property
-    def call_timeout(self) -> float:
-        """How long a slot of the call round is waited for."""
-        return self._slot(FrameType.MATING_CALL)
-
-    @cached_property
-    def done_timeout(self) -> float:
-        return self._slot(FrameType.DONE)
-
-    @cached_property
-    def start_timeout(self) -> float:
-        return self._slot(FrameType.START)
-
-    def longest_season(self) -> float:
-        """An upper bound on a mating season's length, every slot timing out (a local
-        protocol's season has a fixed length, `robot.local_mating`)."""
-        if self.protocol != "chapter":
-            return self.hops * self.window + self.margin
-        return (self.robots * self.backup_delay + (self.robots + 1) * self.call_timeout
-                + (self.robots + 1) * self.done_timeout + 2 * self.start_timeout)
 
 
 @dataclass
@@ -181,13 +132,17 @@ class EvolutionaryControl:
     def end_working_season(self, generation: int, fitness: int) -> None:
         """The supervisor's score for this season; the robot now waits for STOP."""
         now = self.transport.now()
+        self._scored(generation, fitness)
+        self.phase = Phase.WAIT_STOP
+        self._deadline = now + (self.node_id - 1) * self.rules.backup_delay
+
+    def _scored(self, generation: int, fitness: int) -> None:
+        """Take the season's fitness and selection score, and forget the last season."""
         self.generation = generation
         self.fitness = int(fitness)
         self.history.append(self.fitness)
         self.score = self.rules.strategy.score(self.history)
         self._new_season()
-        self.phase = Phase.WAIT_STOP
-        self._deadline = now + (self.node_id - 1) * self.rules.backup_delay
 
     def _new_season(self) -> None:
         self.keeper = False
@@ -215,22 +170,31 @@ class EvolutionaryControl:
 
     # -- radio in --------------------------------------------------------------------
 
-    def on_frame(self, data: bytes, now: float) -> None:
+    def _heard(self, data: bytes) -> Frame | None:
+        """The frame in `data` if this season should act on it: damaged frames and
+        duplicates are dropped and counted, anything heard at work or of another
+        generation dropped; every sender heard is noted as alive."""
         try:
             frame = decode(data)
         except FrameError:
             self.counters.damaged += 1
-            return
+            return None
         if (frame.source, frame.seq) in self.seen:
             self.counters.duplicates += 1
-            return
+            return None
         if self.phase == Phase.WORKING:
-            return
+            return None
         self.seen.add((frame.source, frame.seq))
         self.heard_from.add(frame.source)
-        body = frame.body
-        if getattr(body, "generation", None) != self.generation:
+        if getattr(frame.body, "generation", None) != self.generation:
+            return None
+        return frame
+
+    def on_frame(self, data: bytes, now: float) -> None:
+        frame = self._heard(data)
+        if frame is None:
             return
+        body = frame.body
         match body:
             case Stop() if self.phase == Phase.WAIT_STOP:
                 self._begin_calls(now, first_heard=0)

@@ -18,14 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from embevo.radio.frames import (
-    NARROW_ROBOT_ID,
-    FrameError,
-    FrameType,
-    MatingCall,
-    decode,
-    frame_size,
-)
+from embevo.radio.frames import NARROW_ROBOT_ID, FrameType, MatingCall, frame_size
 from embevo.robot.evolution import EvolutionaryControl, Phase, SeasonOutcome
 from embevo.selection import Role, RoleKind, shared_plan
 
@@ -39,11 +32,7 @@ class LocalMating(EvolutionaryControl):
 
     def end_working_season(self, generation: int, fitness: int) -> None:
         now = self.transport.now()
-        self.generation = generation
-        self.fitness = int(fitness)
-        self.history.append(self.fitness)
-        self.score = self.rules.strategy.score(self.history)
-        self._new_season()
+        self._scored(generation, fitness)
         self.phase = Phase.CALLS
         self._start = now
         self._round, self._learned, self._sent = -1, {}, {self.node_id}
@@ -82,20 +71,9 @@ class LocalMating(EvolutionaryControl):
         self._next_round = None if last else begins + rules.window
 
     def on_frame(self, data: bytes, now: float) -> None:
-        try:
-            frame = decode(data)
-        except FrameError:
-            self.counters.damaged += 1
-            return
-        if (frame.source, frame.seq) in self.seen:
-            self.counters.duplicates += 1
-            return
-        if self.phase == Phase.WORKING:
-            return
-        self.seen.add((frame.source, frame.seq))
-        self.heard_from.add(frame.source)
-        body = frame.body
-        if not isinstance(body, MatingCall) or body.generation != self.generation:
+        frame = self._heard(data)
+        body = None if frame is None else frame.body
+        if not isinstance(body, MatingCall):
             return
         if len(body.chromosome) != len(self.chromosome) or body.robot == self.node_id:
             self.counters.damaged += int(len(body.chromosome) != len(self.chromosome))
