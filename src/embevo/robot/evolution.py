@@ -323,18 +323,20 @@ class EvolutionaryControl:
         if missed & self.known_alive:
             self.role = Role(RoleKind.KEEP)
         else:
-            ids = tuple(sorted({*self.calls, self.node_id}))
-            fitness = tuple(self.fitness if i == self.node_id else self.calls[i].fitness
-                            for i in ids)
-            scores = tuple(self.score if i == self.node_id else self.calls[i].score
-                           for i in ids)
-            plan = shared_plan(self.rules.strategy, ids, fitness, scores,
-                               self.rules.shared_seed, self.generation)
-            self.role = plan[self.node_id]
+            self.role = self._planned_role()
             self._reproduce()
         self.outcomes.append(SeasonOutcome(
             self.generation, self.fitness, self.score, self.role.kind, self.role.partner,
             tuple(sorted(self.calls)), tuple(sorted(missed)), self.partner_chromosome))
+
+    def _planned_role(self) -> Role:
+        """This robot's role in the plan over itself and the calls it heard."""
+        ids = tuple(sorted({*self.calls, self.node_id}))
+        fitness = tuple(self.fitness if i == self.node_id else self.calls[i].fitness
+                        for i in ids)
+        scores = tuple(self.score if i == self.node_id else self.calls[i].score for i in ids)
+        return shared_plan(self.rules.strategy, ids, fitness, scores, self.rules.shared_seed,
+                           self.generation)[self.node_id]
 
     def _reproduce(self) -> None:
         role, rules = self.role, self.rules

@@ -20,7 +20,7 @@ import numpy as np
 
 from embevo.radio.frames import NARROW_ROBOT_ID, FrameType, MatingCall, frame_size
 from embevo.robot.evolution import EvolutionaryControl, Phase, SeasonOutcome
-from embevo.selection import Role, RoleKind, shared_plan
+from embevo.selection import Role, RoleKind
 
 LOCAL_PROTOCOLS = ("neighbourhood", "gossip")
 """The mating protocols of this module (the chapter's is `robot.evolution`)."""
@@ -100,13 +100,7 @@ class LocalMating(EvolutionaryControl):
         if not self.calls:
             self.role = Role(RoleKind.KEEP)
         else:
-            ids = tuple(sorted({*self.calls, self.node_id}))
-            fitness = tuple(self.fitness if i == self.node_id else self.calls[i].fitness
-                            for i in ids)
-            scores = tuple(self.score if i == self.node_id else self.calls[i].score
-                           for i in ids)
-            self.role = shared_plan(self.rules.strategy, ids, fitness, scores,
-                                    self.rules.shared_seed, self.generation)[self.node_id]
+            self.role = self._planned_role()
             self._reproduce()
         self.outcomes.append(SeasonOutcome(
             self.generation, self.fitness, self.score, self.role.kind, self.role.partner,
