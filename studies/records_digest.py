@@ -24,6 +24,7 @@ import numpy as np
 
 from embevo.experiment.config import ConfigError, load_config, parse_config
 from embevo.experiment.runs import start_run
+from embevo.experiment.study import parse_value, set_path
 from embevo.monitor.store import STORE_NAME, Store, StoreError
 
 TABLES = ("robots", "seasons", "frames", "trajectories")
@@ -84,10 +85,9 @@ def main() -> None:
         data["experiment"]["generations"] = args.generations
         for item in args.set:
             path, sep, value = item.partition("=")
-            section, dot, key = path.partition(".")
-            if not sep or not dot or key not in data.get(section, {}):
+            if not sep:
                 raise ValueError(f"--set {item!r}: expected SECTION.KEY=VALUE of a config field")
-            data[section][key] = type(data[section][key])(value)
+            set_path(data, path.strip(), parse_value(value.strip()))
         config = parse_config(data)
     except (ConfigError, StoreError, ValueError, sqlite3.DatabaseError) as error:
         sys.exit(f"error: {error}")

@@ -320,7 +320,12 @@ class EvolutionaryControl:
         if self.role is not None:
             return
         missed = set(range(1, self.rules.robots + 1)) - set(self.calls) - {self.node_id}
-        if missed & self.known_alive:
+        self._choose(keep=bool(missed & self.known_alive), missed=missed)
+
+    def _choose(self, keep: bool, missed: set[int]) -> None:
+        """Keep the chromosome, or take this robot's role in the plan over what it heard
+        and reproduce; either way, record the season's outcome."""
+        if keep:
             self.role = Role(RoleKind.KEEP)
         else:
             self.role = self._planned_role()

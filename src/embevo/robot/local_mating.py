@@ -19,8 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from embevo.radio.frames import NARROW_ROBOT_ID, FrameType, MatingCall, frame_size
-from embevo.robot.evolution import EvolutionaryControl, Phase, SeasonOutcome
-from embevo.selection import Role, RoleKind
+from embevo.robot.evolution import EvolutionaryControl, Phase
 
 LOCAL_PROTOCOLS = ("neighbourhood", "gossip")
 """The mating protocols of this module (the chapter's is `robot.evolution`)."""
@@ -97,14 +96,7 @@ class LocalMating(EvolutionaryControl):
 
     def _decide_locally(self) -> None:
         """Choose from what was heard, reproduce, and go back to work."""
-        if not self.calls:
-            self.role = Role(RoleKind.KEEP)
-        else:
-            self.role = self._planned_role()
-            self._reproduce()
-        self.outcomes.append(SeasonOutcome(
-            self.generation, self.fitness, self.score, self.role.kind, self.role.partner,
-            tuple(sorted(self.calls)), (), self.partner_chromosome))
+        self._choose(keep=not self.calls, missed=set())
         self.phase = Phase.WORKING
         self._send_at = self._deadline = self._next_round = None
         self.known_alive = self.heard_from | {self.node_id}
