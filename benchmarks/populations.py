@@ -4,15 +4,16 @@ chapter's complex arena tiled so that the density stays the chapter's
 
 Prints two tables:
 - the working season: wall time of a 20 s season of N robots with random networks (one
-  arena, one thread), the cost per robot-step, that cost over the cost at N = 6, and the
-  season's speed over real time. Robots find each other through the robot grid, so the
-  cost per robot-step should stay flat as N grows. A population the observer's cell maps
-  cannot hold is reported as refused.
+  arena, one thread; the best of 3), the cost per robot-step, that cost over the cost at
+  N = 6, and the season's speed over real time; and the time to build the arena and the
+  world (placement, grids, clearance field). Robots find each other through the robot
+  grid and the observer keeps only the cells each robot entered, so what grows with N is
+  how often a robot's data misses the processor's caches.
 - the mating season, per protocol: its simulated length and the wall time to simulate it,
-  per N, through the runner. The chapter's protocol calls robot after robot on one
-  channel every robot hears; the local protocols (`mating.protocol` neighbourhood and
-  gossip, 3 hops) use a 1 m radio range with carrier sense and 6 s call windows (as
-  the swarm-1000 preset).
+  per N, through the runner (10,086 robots for the local protocols only). The chapter's
+  protocol calls robot after robot on one channel every robot hears; the local protocols
+  (`mating.protocol` neighbourhood and gossip, 3 hops) use a 1 m radio range with carrier
+  sense and 6 s call windows (as the swarm-1000 preset).
 Run: .venv/bin/python benchmarks/populations.py [--largest N]
 """
 
@@ -34,7 +35,10 @@ from embevo.world.tiling import arena_toml, population_arena
 
 POPULATIONS = (6, 96, 1014, 10086)
 """6 k^2 robots for k = 1, 4, 13, 41: the tiled arenas nearest 6, 100, 1,000 and 10,000."""
-MATING_POPULATIONS = (6, 96, 1014)
+MATING_POPULATIONS = (6, 96, 1014, 10086)
+GLOBAL_LARGEST = 1014
+"""The chapter's protocol is not run beyond this: 10,086 robots' calls in turn would take
+1.8 hours of radio time a season."""
 PROTOCOLS = {"chapter": {}, "neighbourhood": {"window": 6.0},
              "gossip": {"window": 6.0, "hops": 3}}
 LOCAL_RADIO = {"range": 1.0, "carrier_sense": True}
@@ -42,15 +46,18 @@ SEASON = 20.0
 REPEATS = 3
 
 
-def season_seconds(robots: int) -> float:
-    """Best wall time of a SEASON s working season of `robots` robots."""
+def season_seconds(robots: int) -> tuple[float, float]:
+    """(best wall time of a SEASON s working season of `robots` robots, wall time to build
+    their arena and world)."""
     rng = np.random.default_rng(robots)
     spec = NetworkSpec()
     networks = Networks(spec, connectivity_matrix(spec, rng)[None],
                         rng.integers(0, 2, size=(1, robots, spec.total_bits), dtype=np.uint8))
+    start = time.perf_counter()
     world = BatchWorld(population_arena(load_arena("complex"), robots),
                        rules_named("chapter-exp1"), robots=robots, seed=robots,
                        sensors=SensorModel("medium", noise_sd=0.005, false_rate=0.001))
+    built = time.perf_counter() - start
     world.configure(networks=networks)
     world.working_season(0.1)
     best = np.inf
@@ -59,7 +66,7 @@ def season_seconds(robots: int) -> float:
         start = time.perf_counter()
         world.working_season(SEASON)
         best = min(best, time.perf_counter() - start)
-    return best
+    return best, built
 
 
 def mating_season(robots: int, out: Path, protocol: str) -> tuple[float, float]:
@@ -87,24 +94,25 @@ def main() -> None:
                         help="Skip populations above this.")
     largest = parser.parse_args().largest
     print(f"working season, {SEASON:.0f} s, one arena at the chapter's density:")
-    print("      N   arena   wall (s)   ns per robot-step   vs N = 6   x real time")
+    print("      N   arena   wall (s)   ns per robot-step   vs N = 6   x real time   built (s)")
     base = None
     for robots in (n for n in POPULATIONS if n <= largest):
         side = 2.5 * np.sqrt(robots / 6)
         try:
-            wall = season_seconds(robots)
+            wall, built = season_seconds(robots)
         except (ConfigError, MemoryError, ValueError) as error:
             print(f"  {robots:5d}  {side:5.1f} m  refused: {error}")
             continue
         per_step = wall / (robots * SEASON / 0.01) * 1e9
         base = base or per_step
         print(f"  {robots:5d}  {side:5.1f} m  {wall:9.3f}  {per_step:18.1f}  "
-              f"{per_step / base:8.2f}  {SEASON / wall:11.1f}")
+              f"{per_step / base:8.2f}  {SEASON / wall:11.1f}  {built:10.1f}")
     print("mating season at 1200 bit/s, per protocol:")
     print("  protocol            N   simulated (s)   wall (s)")
     with tempfile.TemporaryDirectory() as tmp:
         for protocol in PROTOCOLS:
-            for robots in (n for n in MATING_POPULATIONS if n <= largest):
+            for robots in (n for n in MATING_POPULATIONS if n <= largest and (
+                    protocol != "chapter" or n <= GLOBAL_LARGEST)):
                 simulated, wall = mating_season(robots, Path(tmp) / f"{protocol}{robots}",
                                                 protocol)
                 print(f"  {protocol:14s} {robots:6d}   {simulated:13.1f}   {wall:8.3f}")

@@ -132,16 +132,6 @@ def test_a_bad_config_is_refused_and_an_existing_run_is_untouched(
     assert snapshot(tmp_path) == before
 
 
-def test_an_arena_too_large_for_the_observers_cell_maps_is_refused(tmp_path):
-    (tmp_path / "big.toml").write_text('name = "big"\nwidth = 100.0\nheight = 100.0\n')
-    (tmp_path / "many.toml").write_text('[experiment]\nreplicates = 200\n'
-                                        '[world]\narena = "big.toml"\n')
-    outcome = embevo("run", tmp_path / "many.toml", "--out", tmp_path / "out")
-    assert_refused(outcome)
-    assert "observer's 10 cm cell maps of 1200 robots" in outcome.err
-    assert not (tmp_path / "out").exists()
-
-
 @pytest.mark.parametrize("as_base", [False, True])
 def test_a_huge_sparse_config_is_refused_unread(tmp_path, as_base):
     """A 7 GB file (sparse: no disk used) as the config or as its `extends` base, under a
@@ -203,9 +193,9 @@ ARENAS: dict[str, str | bytes] = {
     "cylinder-radius-zero": ARENA_HEAD + "[[cylinders]]\ncentre = [1.0, 1.0]\nradius = 0.0\n",
     "cylinder-radius-inf": ARENA_HEAD + "[[cylinders]]\ncentre = [1.0, 1.0]\nradius = inf\n",
     "cylinder-outside": ARENA_HEAD + "[[cylinders]]\ncentre = [0.05, 1.0]\nradius = 0.1\n",
-    "too-many-obstacles": ARENA_HEAD + "width = 80.0\nheight = 80.0\n" + "".join(
-        f"[[cylinders]]\ncentre = [{1 + (i % 71)}.0, {1 + i // 71}.0]\nradius = 0.1\n"
-        for i in range(5001)),
+    "too-many-obstacles": ARENA_HEAD + "width = 160.0\nheight = 160.0\n" + "".join(
+        f"[[cylinders]]\ncentre = [{1 + (i % 158)}.0, {1 + 0.5 * (i // 158)}]\nradius = 0.1\n"
+        for i in range(25001)),
     "no-room-small": ARENA_HEAD + "width = 0.4\nheight = 0.4\n",
     "no-room-crowded": ARENA_HEAD + "".join(
         f"[[boxes]]\ncentre = [{0.25 + 0.5 * (i % 5)}, {0.25 + 0.5 * (i // 5)}]\n"
@@ -358,18 +348,18 @@ def test_the_whole_corpus_has_at_least_200_inputs():
 
 
 def test_the_largest_arena_the_limits_allow_is_built_and_filled():
-    """At the limits (100 m a side, 5,000 obstacles, 64 robots) an arena still builds,
+    """At the limits (160 m a side, 25,000 obstacles, 64 robots) an arena still builds,
     places its robots and grids itself: the limits refuse only what would not finish."""
     from embevo.world.arena import MAX_OBSTACLES, MAX_SIDE, build_arena
     from embevo.world.grid import build_grid
 
     half = MAX_OBSTACLES // 2
     layout = {"name": "largest", "width": MAX_SIDE, "height": MAX_SIDE,
-              "cylinders": [{"centre": [1 + (i % 50) * 1.9, 1 + (i // 50) * 1.9],
+              "cylinders": [{"centre": [1 + (i % 131) * 1.2, 1 + (i // 131) * 1.2],
                              "radius": 0.1} for i in range(half)],
-              "boxes": [{"centre": [1.9 + (i % 50) * 1.9, 1.9 + (i // 50) * 1.9],
+              "boxes": [{"centre": [1.6 + (i % 131) * 1.2, 1.6 + (i // 131) * 1.2],
                          "size": [0.3, 0.2], "angle": 10.0} for i in range(half)]}
     arena = build_arena(layout, "largest", robots=64)
     grid = build_grid(arena, 0.36)
-    assert grid.nx == grid.ny == 400
+    assert grid.nx == grid.ny == 640
     assert len(arena.segments) == 4 + 4 * half and len(arena.discs) == half

@@ -13,7 +13,7 @@ LITERAL_VARIANTS = {"exp1-literal", "exp2-literal", "exp3-literal"}
 READINGS = MOVING_VARIANTS | LITERAL_VARIANTS | {"exp3-held-ff"}
 REFERENCES = {"reference-hand", "reference-ff", "reference-trl", "reference-walk"}
 BASELINES = {"central-deap-6", "central-deap-60", "central-chapter-6", "central-chapter-60"}
-SWARMS = {"swarm-1000"}
+SWARMS = {"swarm-1000", "swarm-10000"}
 PRESETS = CHAPTER_PRESETS | READINGS | REFERENCES | BASELINES | SWARMS
 
 
@@ -30,11 +30,14 @@ def test_the_presets_are_the_chapters_experiments_and_named_variants():
         robot_minutes = (baseline.experiment.generations * baseline.individuals
                          * baseline.season.seconds / 60)
         assert robot_minutes == 720 and baseline.central.operators in name
-    swarm = load_config("swarm-1000")
-    assert (swarm.population.robots, swarm.mating.protocol, swarm.radio.range) == \
-        (1014, "gossip", 1.0)
-    assert (swarm.evolution, swarm.fitness, swarm.season) == \
-        (exp3.evolution, exp3.fitness, exp3.season)
+    for name, robots, tiles in (("swarm-1000", 1014, 13), ("swarm-10000", 10086, 41)):
+        swarm = load_config(name)
+        assert (swarm.population.robots, swarm.mating.protocol, swarm.radio.range) == \
+            (robots, "gossip", 1.0)
+        assert (swarm.evolution, swarm.fitness, swarm.season) == \
+            (exp3.evolution, exp3.fitness, exp3.season)
+        assert swarm.world.arena == f"complex-x{tiles * tiles}"
+        assert swarm.navigation.coverage == pytest.approx(0.03 / tiles**2, rel=0.01)
     moving = resolve_rules("chapter-exp1-moving")
     literal = resolve_rules("chapter-exp1")
     for n in (1, 2, 3):

@@ -39,7 +39,8 @@ def advance(world, steps):
     return distance
 
 
-TILED_ARENAS = {"complex-x4": 24, "complex-x16": 96, "complex-x64": 384, "complex-x169": 1014}
+TILED_ARENAS = {"complex-x4": 24, "complex-x16": 96, "complex-x64": 384, "complex-x169": 1014,
+                "complex-x1681": 10086}
 """The shipped tilings of the complex arena and the population each holds."""
 SPEC = NetworkSpec()
 

@@ -27,6 +27,7 @@ from embevo.monitor.navigation import replicate_navigation, thresholds_of
 from embevo.monitor.store import STORE_NAME, Store
 from embevo.ramnet import compile_tables
 from embevo.world.arena import load_arena
+from embevo.world.entered_cells import EnteredCells
 from tests.kits.commands import embevo, snapshot
 from tests.kits.dashboard import get, get_json, paced_run, recorded_run, serving
 
@@ -124,13 +125,29 @@ def test_a_season_is_the_recorded_trajectory(server, run_folder):
     assert season["command"] == arrays["command"].tolist()
     assert season["interval"] == pytest.approx(every * 0.01)
     visited = season["visited"]
-    assert (visited["nx"], visited["ny"]) == arrays["visited"].shape[1:] == (25, 25)
+    entered = EnteredCells.from_arrays(arrays)
+    assert (visited["nx"], visited["ny"]) == (entered.nx, entered.ny) == (25, 25)
     assert visited["cell"] == pytest.approx(0.1)
     for r in range(6):
-        mine = np.zeros(25 * 25, dtype=bool)
-        mine[visited["robots"][r]] = True
-        assert np.array_equal(mine.reshape(25, 25), arrays["visited"][r])
-        assert mine.any()
+        assert visited["robots"][r] == entered.of(r).tolist()
+        assert visited["robots"][r] == sorted(set(visited["robots"][r]))
+        assert len(visited["robots"][r]) >= 1
+
+
+def test_the_visited_cells_of_older_and_of_damaged_records():
+    dense = np.zeros((2, 3, 4), dtype=bool)
+    dense[0, 1, 2] = dense[1, 0, 0] = dense[1, 2, 3] = True
+    older = views.visited_cells({"visited": dense})
+    assert (older["nx"], older["ny"]) == (3, 4)
+    assert older["robots"] == [[6], [0, 11]]
+    good = EnteredCells(3, 4, np.array([6, 0, 11]), np.array([0, 1, 3])).arrays()
+    assert views.visited_cells(good)["robots"] == [[6], [0, 11]]
+    for damage in ({"visited_cells": np.array([6, 0, 12])},
+                   {"visited_start": np.array([0, 2, 1])},
+                   {"visited_grid": np.array([3])},
+                   {"visited_start": np.array([0, 1, 4])}):
+        assert views.visited_cells({**good, **damage}) is None
+    assert views.visited_cells({"pose": np.zeros((1, 1, 3))}) is None
 
 
 def test_a_long_season_is_down_sampled(server, monkeypatch):

@@ -12,6 +12,7 @@ from embevo.commands import Command
 from embevo.ramnet import CODE_COUNT
 from embevo.world import BatchWorld, SensorModel, load_arena
 from embevo.world.arena import build_arena
+from embevo.world.entered_cells import EnteredCells
 from embevo.world.exploration import COVER_CELL, enclosing_radius, joint_coverage, reachable_cells
 from tests.kits.world import EXP1, random_tables
 from tests.world.reference_exploration import trajectory_exploration
@@ -61,7 +62,7 @@ def test_a_robot_circling_on_trl_loops_in_every_window_and_covers_eight_cells():
     world, season = lone_robot(Command.TRL, (1.25, 1.25 + 0.085, 0.0), 60.0)
     assert season.exploration.coverage[0, 0] == pytest.approx(8 / INNER)
     assert season.exploration.loop_share[0, 0] == 1.0
-    visited = season.exploration.visited[0, 0]
+    visited = season.exploration.cell_map(0, 0)
     assert visited[11:14, 11:14].sum() == 8 and not visited[12, 12]
     assert season.collisions[0, 0] == 0
 
@@ -71,7 +72,7 @@ def test_a_robot_driving_straight_enters_each_cell_on_its_line_and_never_loops()
     world, season = lone_robot(Command.FF, (0.35, 1.25, 0.0), 5.0)
     assert world.pose[0, 0, 0] == pytest.approx(1.65)
     assert season.exploration.coverage[0, 0] == pytest.approx(14 / INNER)
-    assert season.exploration.visited[0, 0, 3:17, 12].all()
+    assert season.exploration.cell_map(0, 0)[3:17, 12].all()
     assert season.exploration.loop_share[0, 0] == 0.0
 
 
@@ -82,7 +83,7 @@ def test_a_robot_bouncing_off_the_walls_covers_its_legs_and_never_loops():
     e = season.exploration
     first_leg = {(int(x * 10), int((1.25 + (x - 2.0) * math.tan(0.3)) * 10))
                  for x in np.linspace(2.0, 2.399, 50)}
-    assert all(e.visited[0, 0][c] for c in first_leg)
+    assert all(e.cell_map(0, 0)[c] for c in first_leg)
     assert season.collisions[0, 0] >= 5
     assert e.loop_share[0, 0] == 0.0
     assert e.coverage[0, 0] > 40 / INNER
@@ -202,7 +203,7 @@ def test_the_season_gives_what_a_trajectory_recorded_every_step_gives():
 def test_joint_coverage_counts_the_cells_any_live_robot_entered():
     reachable = np.ones((2, 2), dtype=bool)
     reachable[1, 1] = False
-    visited = np.array([[1, 0, 0, 1], [0, 1, 0, 1], [0, 0, 1, 0]], dtype=bool)
+    visited = EnteredCells(2, 2, np.array([0, 3, 1, 3, 2]), np.array([0, 2, 4, 5]))
     assert joint_coverage(visited, reachable) == 1.0
     assert joint_coverage(visited, reachable, live=[True, True, False]) == pytest.approx(2 / 3)
     assert joint_coverage(visited, reachable, live=[False, False, False]) == 0.0

@@ -43,5 +43,7 @@ def test_populations_that_do_not_tile_are_refused_with_the_sizes_that_do(robots)
 
 
 def test_a_tiling_too_large_for_an_arena_is_refused_naming_the_limits():
-    with pytest.raises(ValueError, match="5292 obstacles.*at most 5000 obstacles"):
-        tiled_layout(load_arena("complex").layout, 21)
+    with pytest.raises(ValueError, match="25392 obstacles.*at most 25000 obstacles"):
+        tiled_layout(load_arena("complex").layout, 46)
+    with pytest.raises(ValueError, match="162.5 x 162.5 m arena.*160.0 m sides"):
+        tiled_layout(load_arena("simple").layout, 65)

@@ -1,3 +1,5 @@
+import math
+
 import numba
 import numpy as np
 import pytest
@@ -6,6 +8,7 @@ from embevo.fitness import STATE_FIELDS
 from embevo.ramnet import Networks, NetworkSpec, connectivity_matrix
 from embevo.world import ArenaError, BatchWorld, SensorModel, load_arena
 from embevo.world.arena import arena_files, build_arena
+from embevo.world.placement import NoRoomError, start_poses
 from embevo.world.recording import Recording, buffers
 from tests.kits.world import EXP1, TILED_ARENAS, random_tables
 
@@ -115,8 +118,8 @@ def test_bad_arenas_are_rejected_naming_the_field(data, message):
 
 
 def test_unknown_arena_name_lists_the_shipped_ones(tmp_path):
-    with pytest.raises(ArenaError, match="shipped: complex, complex-x16, complex-x169, "
-                                         "complex-x4, complex-x64, simple"):
+    with pytest.raises(ArenaError, match="shipped: complex, complex-x16, complex-x1681, "
+                                         "complex-x169, complex-x4, complex-x64, simple"):
         load_arena("maze")
     with pytest.raises(ArenaError, match="does not exist"):
         load_arena(tmp_path / "missing.toml")
@@ -191,3 +194,36 @@ def test_one_compiled_season_serves_every_batch_and_configuration():
                 kinds.add(tuple(numba.typeof(a) for a in world.kernel_arguments(score, distance,
                                                                                 rec)))
     assert len(kinds) == 1
+
+
+def brute_force_start_poses(arena, robots, radius, rng, attempts=20_000):
+    """Start placement trying every candidate against every obstacle and placed robot."""
+    poses, margin = [], radius + 0.03
+    for _ in range(attempts):
+        if len(poses) == robots:
+            break
+        x = rng.uniform(margin, arena.width - margin)
+        y = rng.uniform(margin, arena.height - margin)
+        heading = rng.uniform(-math.pi, math.pi)
+        if arena.inside_obstacle(x, y) or arena.clearance(x, y) < margin:
+            continue
+        if any(math.hypot(x - px, y - py) < 2 * margin for px, py, _ in poses):
+            continue
+        poses.append((x, y, heading))
+    return np.array(poses)
+
+
+@pytest.mark.parametrize("name,robots", [("complex", 6), ("simple", 6), ("complex-x16", 96),
+                                         ("complex-x4", 24)])
+def test_start_poses_are_those_of_trying_every_obstacle_and_robot(name, robots):
+    arena = load_arena(name)
+    crowded = 4 * robots  # a crowd, so that robots are refused for each other too
+    for seed in range(4):
+        for count in (robots, crowded):
+            expected = brute_force_start_poses(arena, count, 0.1, np.random.default_rng(seed))
+            if len(expected) < count:
+                with pytest.raises(NoRoomError):
+                    start_poses(arena, count, 0.1, np.random.default_rng(seed))
+                continue
+            np.testing.assert_array_equal(
+                start_poses(arena, count, 0.1, np.random.default_rng(seed)), expected)

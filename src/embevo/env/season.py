@@ -60,7 +60,7 @@ class DrivenSeason:
                              enabled=p.enabled, levels=p.levels)
         self.steps = config.season_steps
         self.t = 0
-        self.score, self.distance = self.world.begin_season()
+        self.score, self.distance = self.world.begin_season(self.steps)
         self._arguments = self.world.kernel_arguments(self.score, self.distance)
         self._robot = np.indices((len(ids), robots))
         self.codes = self.world.read_sensors()

@@ -7,7 +7,6 @@ robot, stream for stream.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -15,7 +14,7 @@ import numpy as np
 
 from embevo import ramnet
 from embevo.experiment.checkpoint import CheckpointError
-from embevo.experiment.config import MAX_OBSERVER_BYTES, Config, ConfigError
+from embevo.experiment.config import Config
 from embevo.experiment.handdesigned import hand_designed_network
 from embevo.experiment.references import CONSTANT_INITS, constant_network
 from embevo.genome import ChromosomeLayout
@@ -30,7 +29,6 @@ from embevo.seeding import Stream, child, generator, replicate_seed
 from embevo.selection import make_strategy
 from embevo.world import BatchWorld, SensorModel
 from embevo.world.arena import Arena, ArenaError
-from embevo.world.exploration import COVER_CELL, observer_bytes
 from embevo.world.placement import NoRoomError
 
 
@@ -157,18 +155,9 @@ def new_robots(config: Config, b: int, transports: Sequence[Transport | None]) -
 def new_world(config: Config, arena: Arena, ids: Sequence[int],
               seeds: Sequence[np.random.SeedSequence] | None = None) -> BatchWorld:
     """The batch world of replicates `ids`: arena k of the batch is replicate ids[k], or
-    one arena per seed of `seeds` when given. An arena too large for the observer's cell
-    maps of so many robots is a ConfigError."""
+    one arena per seed of `seeds` when given."""
     if seeds is None:
         seeds = [child(replicate_seed(config.experiment.seed, b), Stream.ARENA) for b in ids]
-    robots = len(seeds) * config.population.robots
-    cells = math.ceil(arena.width / COVER_CELL) * math.ceil(arena.height / COVER_CELL)
-    need = observer_bytes(robots, cells, config.season.step)
-    if need > MAX_OBSERVER_BYTES:
-        raise ConfigError(f"world.arena: the observer's 10 cm cell maps of {robots} robots "
-                          f"in {arena.source} ({arena.width:g} x {arena.height:g} m) need "
-                          f"{need >> 20} MB; at most {MAX_OBSERVER_BYTES >> 20} MB (fewer "
-                          "replicates or a smaller arena)")
     w = config.world
     sensors = SensorModel(range_setting=w.range, noise_sd=w.noise_sd, false_rate=w.false_rate)
     try:

@@ -131,7 +131,7 @@ class CentralRun(Run):
     def step(self) -> GenerationSummary:
         """One generation: every team's working season, then each replicate's GA step;
         its records and checkpoint written as `Run.step` writes them."""
-        g, robots_per_team = self.generation, self.config.population.robots
+        g = self.generation
         clock = time.perf_counter()
         self._configure_robots(g)
         clock = self._lap("tables", clock)
@@ -146,8 +146,7 @@ class CentralRun(Run):
                                    child(replicate_seed(self.config.experiment.seed, b),
                                          Stream.CENTRAL, g))
             clock = self._lap("mating", clock)
-            joint = [joint_coverage(season.exploration.visited[a].reshape(robots_per_team, -1),
-                                    self.world.reachable, [True] * robots_per_team)
+            joint = [joint_coverage(season.exploration.visited[a], self.world.reachable)
                      for a in arenas]
             seasons.append(SeasonRecord(b, g, upload, self.config.individuals, 0, 0, 0,
                                         float(np.mean(joint))))

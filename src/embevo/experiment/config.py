@@ -45,7 +45,7 @@ MAX_TRAJECTORY_BYTES = 1 << 30
 MAX_COMMAND_TABLES = 16_384
 """Most robots in one batch (replicates x robots): each has a 64 kB command table."""
 MAX_OBSERVER_BYTES = 1 << 30
-"""Most memory the observer's cell maps and loop windows may take in one batch."""
+"""Most memory the observer's trails and loop windows may take in one batch."""
 TRAJECTORY_SAMPLE_BYTES = 3 * 4 + 1 + 4 + 1
 """Bytes per recorded robot and sample: pose (3 float32), command, code, touching."""
 
@@ -305,12 +305,13 @@ def runnable_problems(config: Config) -> list[str]:
         problems.append(f"fitness: a season of {config.season_steps} steps could score "
                         f"{extreme:,} in magnitude under these rules; a mating call carries "
                         f"at most {MATING_CALL_FITNESS:,} (smaller points or a shorter season)")
-    ring = observer_bytes(replicates * individuals, 0, config.season.step)
-    if ring > MAX_OBSERVER_BYTES:
-        problems.append(f"season.step: a {config.season.step} s step makes the observer's "
-                        f"5 s loop windows of {replicates * individuals} robots {ring >> 20} MB; "
-                        f"at most {MAX_OBSERVER_BYTES >> 20} MB (a longer step or fewer "
-                        "replicates)")
+    watched = observer_bytes(replicates * individuals, config.season_steps, config.season.step)
+    if watched > MAX_OBSERVER_BYTES:
+        problems.append(f"season: {config.season_steps} steps of {config.season.step} s make "
+                        f"the observer's trails and 5 s loop windows of "
+                        f"{replicates * individuals} robots {watched >> 20} MB; at most "
+                        f"{MAX_OBSERVER_BYTES >> 20} MB (a longer step, a shorter season or "
+                        "fewer replicates)")
     recorded = len(set(config.record.trajectory_replicates))
     samples = math.ceil(config.season_steps / config.record.trajectory_every)
     size = recorded * samples * robots * TRAJECTORY_SAMPLE_BYTES

@@ -326,8 +326,7 @@ class Run:
         season's joint coverage by its live robots."""
         stats = rep.medium.stats
         live = [rep.medium.alive(r.robot_id) for r in rep.robots]
-        joint = joint_coverage(season.exploration.visited[k].reshape(len(live), -1),
-                               self.world.reachable, live)
+        joint = joint_coverage(season.exploration.visited[k], self.world.reachable, live)
         return SeasonRecord(b, g, length, stats.sent, stats.collided, stats.lost,
                             stats.damaged, joint)
 
@@ -372,7 +371,7 @@ class Run:
             return []
         return [TrajectoryRecord(self.ids[k], g, t.every, arrays_to_bytes(
             pose=t.pose[n], command=t.command[n], touching=t.touching[n], code=t.code[n],
-            visited=t.visited[n])) for n, k in enumerate(t.arenas)]
+            **t.visited[n].arrays())) for n, k in enumerate(t.arenas)]
 
     def _summary(self, g: int, season: SeasonResult, lengths: list[float]) -> GenerationSummary:
         alive = np.array([[rep.medium.alive(r.robot_id) for r in rep.robots]

@@ -26,11 +26,12 @@ from pydantic import (
 
 from embevo.tomlfiles import read_named_toml, shipped_files
 
-MAX_SIDE = 100.0
-"""Largest arena side (m): 1,600 grid cells a side; the chapter's arena is 2.5 m."""
-MAX_OBSTACLES = 5000
-"""Most walls + boxes + cylinders an arena may have (building its grid stays fast): 2,028
-for the complex arena tiled 13 x 13, for 1,014 robots."""
+MAX_SIDE = 160.0
+"""Largest arena side (m): 6,400 cells a side of the 2.5 cm clearance field (330 MB);
+the chapter's arena is 2.5 m, the complex arena tiled 41 x 41 for 10,086 robots 102.5 m."""
+MAX_OBSTACLES = 25_000
+"""Most walls + boxes + cylinders an arena may have: 20,172 for the complex arena tiled
+41 x 41."""
 
 
 class ArenaError(ValueError):
@@ -151,7 +152,7 @@ class Arena:
         return float(edges + (2 * np.pi * self.discs[:, 2]).sum())
 
     @cached_property
-    def _boxes(self) -> np.ndarray:
+    def box_rows(self) -> np.ndarray:
         """Every box as centre x, y, cos, sin, half width, half height: (K, 6)."""
         rows = [(*b.centre, math.cos(math.radians(b.angle)), math.sin(math.radians(b.angle)),
                  b.size[0] / 2, b.size[1] / 2) for b in self.layout.boxes]
@@ -173,7 +174,7 @@ class Arena:
             cx, cy, r = self.discs.T
             if bool((np.hypot(x - cx, y - cy) < r).any()):
                 return True
-        bx, by, c, s, hw, hh = self._boxes.T
+        bx, by, c, s, hw, hh = self.box_rows.T
         dx, dy = x - bx, y - by
         lx, ly = c * dx + s * dy, -s * dx + c * dy
         return bool(((np.abs(lx) < hw) & (np.abs(ly) < hh)).any())

@@ -21,12 +21,15 @@ from embevo.seeding import ArenaStream, child, generator, seed_sequence
 from embevo.world.arena import Arena
 from embevo.world.body import Body, SensorModel
 from embevo.world.clearance import clearance_field
+from embevo.world.entered_cells import EnteredCells
 from embevo.world.exploration import (
     begin_watching,
     coverage,
+    entered_cells,
     loop_share,
     new_observer,
     reachable_cells,
+    with_room,
 )
 from embevo.world.grid import build_grid
 from embevo.world.kernel_data import Drive, Geometry, Population, Recorder, Senses, new_scratch
@@ -48,12 +51,16 @@ Seed = int | np.random.SeedSequence
 @dataclass(frozen=True)
 class Exploration:
     """The observer's measures of a season, per arena and robot (`world.exploration`):
-    coverage, loop share (NaN for a season shorter than a loop window), and the coverage
-    cells each robot's centre entered, (arena, robot, nx, ny)."""
+    coverage, loop share (NaN for a season shorter than a loop window), and per arena the
+    coverage cells each robot's centre entered (`world.entered_cells`)."""
 
     coverage: np.ndarray
     loop_share: np.ndarray
-    visited: np.ndarray
+    visited: list[EnteredCells]
+
+    def cell_map(self, b: int, r: int) -> np.ndarray:
+        """The cells robot r of arena b entered, as an (nx, ny) map of booleans."""
+        return self.visited[b].cell_map(r)
 
 
 @dataclass(frozen=True)
@@ -210,31 +217,33 @@ class BatchWorld:
         stopped for the mating season); the bodies stay where they stopped.
         """
         steps = int(round(seconds / self.step_seconds))
-        score, distance = self.begin_season()
+        score, distance = self.begin_season(steps)
         rec = buffers(record, self.arenas, self.robots, steps)
         self.step(steps, score, distance, rec)
         exploration = self.exploration()
         trajectory = None
         if record is not None:
             trajectory = Trajectory(record.arenas, record.every, *rec[2:],
-                                    exploration.visited[list(record.arenas)])
+                                    [exploration.visited[b] for b in record.arenas])
         return SeasonResult(score[..., FITNESS].copy(), self.status[..., COLLISIONS].copy(),
                             distance, score[..., COMMAND_STEPS:].copy(), exploration,
                             trajectory)
 
     def exploration(self) -> Exploration:
         """What the observer saw of the season so far (since `begin_season`)."""
-        o = self._observer
-        return Exploration(coverage(o, self.reachable), loop_share(o),
-                           o.visited.reshape(self.arenas, self.robots, o.nx, o.ny).astype(bool))
+        entered = entered_cells(self._observer)
+        return Exploration(coverage(entered, self.reachable), loop_share(self._observer),
+                           entered)
 
-    def begin_season(self) -> tuple[np.ndarray, np.ndarray]:
+    def begin_season(self, steps: int = 0) -> tuple[np.ndarray, np.ndarray]:
         """Clear what the last season left (held commands, rescues, the collision count:
         the robots stopped for the mating season); a fresh supervisor state and distance
-        for `step` to add to."""
+        for `step` to add to. The observer gets room for `steps` control periods at once
+        (for a caller that runs the kernel itself, `kernel_arguments`); `step` makes more
+        when it needs it."""
         self.status[..., HELD_AND_RESCUE] = 0
         self.status[..., COLLISIONS] = 0
-        begin_watching(self._observer, self.pose)
+        self._observer = begin_watching(self._observer, self.pose, steps)
         score = new_state(self.arenas * self.robots, self._params).reshape(
             self.arenas, self.robots, -1)
         return score, np.zeros((self.arenas, self.robots))
@@ -250,6 +259,7 @@ class BatchWorld:
         if distance.shape != shape or distance.dtype != np.float64:
             raise ValueError(f"distance must be float64 of shape {shape}, got "
                              f"{distance.dtype} {distance.shape}")
+        self._observer = with_room(self._observer, steps)
         run_season(steps, *self.kernel_arguments(score, distance, rec))
 
     def kernel_arguments(self, score: np.ndarray, distance: np.ndarray, rec=None) -> tuple:

@@ -16,7 +16,7 @@ import numpy as np
 
 from embevo.world.arena import Arena
 from embevo.world.geometry import cell_of, distances_to_segments
-from embevo.world.kernel_data import Geometry
+from embevo.world.kernel_data import Geometry, Scratch
 
 CLEARANCE_CELL = 0.025
 """Cell side of the field (m): a cell's bound is its centre's distance less 1.8 cm."""
@@ -79,3 +79,30 @@ def clearance_at(x: float, y: float, geometry: Geometry) -> float:
     """The clearance field's bound for the fine cell holding (x, y), in a kernel."""
     return geometry.clearance[cell_of(x, y, geometry.clear_cell, geometry.clear_nx,
                                       geometry.clear_ny)]
+
+
+MOVED_SLACK = 1e-9
+"""Kept (m) between a bound carried along a robot's path and the distance it is tested
+against, beyond any rounding of the path's length."""
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def arena_may_be_near(x: float, y: float, distance: float, r: int, geometry: Geometry,
+                      scratch: Scratch) -> bool:
+    """Whether a wall or obstacle edge may lie within `distance` of (x, y), robot r's
+    centre: whether the clearance field's bound there is at most `distance`.
+
+    The distance to the arena's edges changes no faster than the point moves, so robot
+    r's last reading of the field (`scratch.clear_bound`, read at `clear_x`, `clear_y`)
+    less how far it is from there (|dx| + |dy|, no less than the straight line) is still
+    a bound. While that stays above `distance` the field is not read: among thousands of
+    robots each reading would be a cache miss. Otherwise the field is read again here
+    and the reading kept. What a robot senses and touches is the same either way: the
+    bound only spares looking at what is too far to matter."""
+    moved = abs(x - scratch.clear_x[r]) + abs(y - scratch.clear_y[r])
+    carried = scratch.clear_bound[r] - moved
+    if carried > distance + MOVED_SLACK:
+        return False
+    bound = clearance_at(x, y, geometry)
+    scratch.clear_x[r], scratch.clear_y[r], scratch.clear_bound[r] = x, y, bound
+    return bound <= distance

@@ -7,7 +7,7 @@ import math
 import numba
 import numpy as np
 
-from embevo.world.clearance import clearance_at
+from embevo.world.clearance import arena_may_be_near
 from embevo.world.geometry import cell_of, closest_on_segment, farther_than
 from embevo.world.kernel_data import Geometry, Scratch, kernel_part
 from embevo.world.neighbours import clear_robots, file_robots, neighbours
@@ -100,7 +100,8 @@ def resolve_contacts(pose: np.ndarray, radius: float, geometry: Geometry,
                         contact_angle[q] = math.atan2(-uy, -ux)
         clear_robots(robots, scratch)
         for r in range(robots):
-            if clearance_at(pose[r, 0], pose[r, 1], geometry) > radius + TOLERANCE:
+            if not arena_may_be_near(pose[r, 0], pose[r, 1], radius + TOLERANCE, r, geometry,
+                                     scratch):
                 continue
             c = cell_of(pose[r, 0], pose[r, 1], cell, nx, ny)
             for n in range(seg_start[c], seg_start[c + 1]):

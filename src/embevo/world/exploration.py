@@ -19,21 +19,26 @@ exploring the arena; coverage and loops can.
 - **Joint coverage**: the share of reachable cells entered by any live robot of the
   population.
 
-The compiled season keeps, per robot, a map of the cells entered, the distance travelled
-in the current window and a ring of the window's positions (`Observer`); the enclosing
-circle is worked out only at a window's end, and only when the window's bounding box
-leaves the verdict open. `tests/world/reference_exploration.py` computes the same measures
-from a trajectory recorded every step, with a method of its own, to check them.
+The compiled season keeps, per robot, its trail (each cell its centre enters, in order;
+`world.entered_cells` makes the season's sets of them), the distance travelled in the
+current window and a ring of the window's positions (`Observer`); the enclosing circle is
+worked out only at a window's end, and only when the window's bounding box leaves the
+verdict open. A trail is written only when a robot changes cell, so that the observer's
+memory and its cost per robot-step stay flat however many robots there are.
+`tests/world/reference_exploration.py` computes the same measures from a trajectory
+recorded every step, with a method of its own, to check them.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numba
 import numpy as np
 
 from embevo.world.arena import Arena
+from embevo.world.entered_cells import EnteredCells, cells_from_trails
 from embevo.world.geometry import axis_cell, distances_to_segments
 from embevo.world.kernel_data import Observer, kernel_part
 
@@ -101,21 +106,30 @@ def window_steps(step_seconds: float) -> int:
     return int(round(LOOP_SECONDS / step_seconds))
 
 
-def observer_bytes(robots: int, cells: int, step_seconds: float) -> int:
+TRAIL_ENTRY_BYTES = 4
+"""A trail entry: one int32 cell index."""
+
+
+def observer_bytes(robots: int, steps: int, step_seconds: float) -> int:
     """Memory of the observer's arrays for `robots` robots in all (over every arena of a
-    batch) in an arena of `cells` coverage cells: a cell map and a window ring each."""
-    return robots * (cells + 16 * (window_steps(step_seconds) + 1) + 24)
+    batch) for a season of `steps` control periods: a trail that can hold a cell a step,
+    a window ring and the counters."""
+    return robots * (TRAIL_ENTRY_BYTES * (steps + 1) + 16 * (window_steps(step_seconds) + 1)
+                     + 40)
 
 
 def new_observer(arenas: int, robots: int, reachable: np.ndarray,
                  step_seconds: float) -> Observer:
     """The observer's working arrays for `arenas` x `robots` robots, made once with the
-    world (the kernels allocate nothing)."""
+    world (the kernels allocate nothing; `begin_watching` gives the trails room for a
+    season)."""
     nx, ny = reachable.shape
     steps = window_steps(step_seconds)
     order = np.random.default_rng(ORDER_SEED).permutation(steps + 1).astype(np.int64)
     return Observer(float(COVER_CELL), int(nx), int(ny),
-                    np.zeros((arenas, robots, nx * ny), dtype=np.uint8),
+                    np.zeros((arenas, robots, 1), dtype=np.int32),
+                    np.zeros((arenas, robots), dtype=np.int64),
+                    np.zeros((arenas, robots), dtype=np.int64),
                     np.zeros((arenas, robots, steps + 1, 2)), np.zeros((arenas, robots)),
                     np.zeros((arenas, robots), dtype=np.int64),
                     np.zeros(arenas, dtype=np.int64), np.zeros(arenas, dtype=np.int64),
@@ -130,28 +144,47 @@ def cells_of(x: np.ndarray, y: np.ndarray, observer: Observer) -> np.ndarray:
     return ix * observer.ny + iy
 
 
-def begin_watching(observer: Observer, pose: np.ndarray) -> None:
+def with_room(observer: Observer, steps: int) -> Observer:
+    """The observer with trails that can take `steps` more control periods after those
+    already written (a robot enters at most one cell a period); the trails so far kept."""
+    needed = int(observer.entered.max(initial=0)) + steps + 1
+    capacity = observer.trail.shape[2]
+    if needed <= capacity:
+        return observer
+    trail = np.zeros((*observer.trail.shape[:2], max(needed, 2 * capacity)), dtype=np.int32)
+    trail[..., :capacity] = observer.trail
+    return observer._replace(trail=trail)
+
+
+def begin_watching(observer: Observer, pose: np.ndarray, steps: int = 0) -> Observer:
     """A new season for the observer: nothing entered but each robot's start cell, the
-    first window starting at each robot's pose (B, R, 3), no loops counted."""
-    observer.visited[...] = 0
+    first window starting at each robot's pose (B, R, 3), no loops counted; trails with
+    room for `steps` control periods (`with_room` makes more when a season needs it)."""
     cells = cells_of(pose[..., 0], pose[..., 1], observer)
-    arenas, robots = np.indices(cells.shape)
-    observer.visited[arenas, robots, cells] = 1
+    observer.entered[...] = 1
+    observer.last[...] = cells
+    observer.trail[..., 0] = cells
     observer.ring[:, :, 0, :] = pose[..., :2]
     observer.travel[...] = 0.0
     observer.loops[...] = 0
     observer.at[...] = 0
     observer.windows[...] = 0
+    return with_room(observer, steps)
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
-def watch_robot(visited: np.ndarray, ring: np.ndarray, travel: np.ndarray, r: int, k: int,
-                x: float, y: float, moved: float, per_metre: float, nx: int,
-                ny: int) -> None:
+def watch_robot(trail: np.ndarray, entered: np.ndarray, last: np.ndarray, ring: np.ndarray,
+                travel: np.ndarray, r: int, k: int, x: float, y: float, moved: float,
+                per_metre: float, nx: int, ny: int) -> None:
     """The observer's part of one control period of robot r of one arena (its rows of
-    the observer's `visited`, `ring` and `travel`): its centre is at (x, y) after moving
-    `moved` metres, the k-th step of the loop window; cells are 1 / `per_metre` wide."""
-    visited[r, axis_cell(x, per_metre, nx) * ny + axis_cell(y, per_metre, ny)] = 1
+    the observer's arrays): its centre is at (x, y) after moving `moved` metres, the k-th
+    step of the loop window; cells are 1 / `per_metre` wide. A cell other than the last
+    one goes on the robot's trail (which `with_room` made long enough)."""
+    cell = axis_cell(x, per_metre, nx) * ny + axis_cell(y, per_metre, ny)
+    if cell != last[r]:
+        last[r] = cell
+        trail[r, entered[r]] = cell
+        entered[r] += 1
     ring[r, k, 0] = x
     ring[r, k, 1] = y
     travel[r] += moved
@@ -259,10 +292,16 @@ def _circle_through(points: np.ndarray, i: int, j: int, k: int):
     return ax + 0.5 * (bx + cx), ay + 0.5 * (by + cy), 0.25 * e2
 
 
-def coverage(observer: Observer, reachable: np.ndarray) -> np.ndarray:
+def entered_cells(observer: Observer) -> list[EnteredCells]:
+    """Per arena, the cells each robot's centre entered this season."""
+    return cells_from_trails(observer.trail, observer.entered, observer.nx, observer.ny)
+
+
+def coverage(entered: Sequence[EnteredCells], reachable: np.ndarray) -> np.ndarray:
     """(B, R): the share of reachable cells each robot's centre entered this season."""
-    mask = reachable.ravel().astype(bool)
-    return observer.visited[..., mask].sum(axis=-1) / max(1, int(mask.sum()))
+    total = max(1, int(reachable.sum()))
+    return np.array([cells.counts(reachable) / total for cells in entered]).reshape(
+        len(entered), -1)
 
 
 def loop_share(observer: Observer) -> np.ndarray:
@@ -273,12 +312,9 @@ def loop_share(observer: Observer) -> np.ndarray:
         return np.where(windows > 0, observer.loops / windows, np.nan)
 
 
-def joint_coverage(visited: np.ndarray, reachable: np.ndarray,
-                   live: np.ndarray | None = None) -> float:
-    """The share of reachable cells that any robot entered, from one arena's visited
-    maps (R, cells); only the robots marked in `live` count, when it is given."""
-    rows = visited if live is None else visited[np.asarray(live, dtype=bool)]
-    mask = reachable.ravel().astype(bool)
-    if not len(rows):
-        return 0.0
-    return float(np.any(rows[:, mask], axis=0).sum()) / max(1, int(mask.sum()))
+def joint_coverage(entered: EnteredCells, reachable: np.ndarray,
+                   live: Sequence[bool] | np.ndarray | None = None) -> float:
+    """The share of reachable cells that any robot of one arena entered; only the robots
+    marked in `live` count, when it is given."""
+    cells = entered.union(live)
+    return float(reachable.ravel().astype(bool)[cells].sum()) / max(1, int(reachable.sum()))

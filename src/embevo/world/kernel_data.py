@@ -99,16 +99,19 @@ class Recorder(NamedTuple):
 class Observer(NamedTuple):
     """The observer's exploration measures of the season under way (`world.exploration`):
     coverage cells of side `cell` (nx x ny, numbered ix * ny + iy); per arena and robot
-    the cells its centre entered (`visited`), the distance it travelled in the current
-    loop window and the window's positions (`ring`, start included), and the loops
-    counted; per arena the steps into the current window (`at`) and the whole windows
-    so far; the order in which the enclosing circle takes a window's points; a loop's
-    least travel and largest radius (m)."""
+    the cells its centre entered, in order (`trail`, of which `entered` are written, the
+    latest also in `last`), the distance it travelled in the current loop window, the
+    loops counted, and the window's positions (`ring`, start included); per arena the
+    steps into the current window (`at`) and the whole windows so far; the order in which
+    the enclosing circle takes a window's points; a loop's least travel and largest
+    radius (m)."""
 
     cell: float
     nx: int
     ny: int
-    visited: np.ndarray
+    trail: np.ndarray
+    entered: np.ndarray
+    last: np.ndarray
     ring: np.ndarray
     travel: np.ndarray
     loops: np.ndarray
@@ -125,7 +128,12 @@ class Scratch(NamedTuple):
     cell per robot), a neighbour list, the rays' free distances and directions, contact
     depths and angles, and the step's wheel speeds, commands, flags and each heading's
     cosine and sine (of the heading in `facing`, kept from step to step: NaN until worked
-    out)."""
+    out), and the last code each robot looked up in its command table with the command
+    found (`table_code`, -1 for none yet in this call of the kernel: a robot's table may
+    change between calls), so that a robot reading the same code again, as robots mostly
+    do, needs no read of its 64 kB table, which thousands of robots' tables make a cache
+    miss; and where each robot last read the clearance field, with the bound read
+    (`clear_x`, `clear_y`, `clear_bound`, -inf until read: `clearance.arena_may_be_near`)."""
 
     head: np.ndarray
     next: np.ndarray
@@ -146,6 +154,11 @@ class Scratch(NamedTuple):
     cos_h: np.ndarray
     sin_h: np.ndarray
     facing: np.ndarray
+    table_code: np.ndarray
+    table_command: np.ndarray
+    clear_x: np.ndarray
+    clear_y: np.ndarray
+    clear_bound: np.ndarray
 
 
 def new_scratch(arenas: int, robots: int, geometry: Geometry, senses: Senses) -> Scratch:
@@ -160,7 +173,9 @@ def new_scratch(arenas: int, robots: int, geometry: Geometry, senses: Senses) ->
         np.zeros(shape, dtype=np.bool_), np.zeros(shape), np.zeros(shape),
         np.zeros(shape, dtype=np.int64), np.zeros(shape, dtype=np.bool_),
         np.zeros(shape, dtype=np.bool_), np.zeros((arenas, robots, 2)), np.zeros(shape),
-        np.zeros(shape), np.full(shape, np.nan))
+        np.zeros(shape), np.full(shape, np.nan), np.full(shape, -1, dtype=np.int64),
+        np.zeros(shape, dtype=np.int64), np.zeros(shape), np.zeros(shape),
+        np.full(shape, -np.inf))
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
@@ -171,7 +186,9 @@ def scratch_row(scratch: Scratch, b: int) -> Scratch:
                    scratch.contact_angle[b], scratch.touching[b], scratch.left[b],
                    scratch.right[b], scratch.command[b], scratch.rescuing[b],
                    scratch.driving[b], scratch.before[b], scratch.cos_h[b],
-                   scratch.sin_h[b], scratch.facing[b])
+                   scratch.sin_h[b], scratch.facing[b], scratch.table_code[b],
+                   scratch.table_command[b], scratch.clear_x[b], scratch.clear_y[b],
+                   scratch.clear_bound[b])
 
 
 def kernel():

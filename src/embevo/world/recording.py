@@ -6,6 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from embevo.world.entered_cells import EnteredCells
+
 
 @dataclass(frozen=True)
 class Recording:
@@ -22,7 +24,7 @@ class Recording:
 @dataclass(frozen=True)
 class Trajectory:
     """What was recorded: per arena, sample, robot; pose as x, y, heading (m, rad); and
-    per arena and robot the coverage cells its centre entered, (arena, robot, nx, ny)."""
+    per recorded arena the coverage cells each robot's centre entered."""
 
     arenas: tuple[int, ...]
     every: int
@@ -30,7 +32,7 @@ class Trajectory:
     command: np.ndarray
     code: np.ndarray
     touching: np.ndarray
-    visited: np.ndarray
+    visited: list[EnteredCells]
 
 
 def buffers(recording: Recording | None, arenas: int, robots: int, steps: int):

@@ -69,7 +69,11 @@ def _arena_season(b: int, steps: int, population: Population, geometry: Geometry
     driving, touching, contact_angle, before = work.driving, work.touching, \
         work.contact_angle, work.before
     cos_h, sin_h, facing = work.cos_h, work.sin_h, work.facing
-    visited, ring, travel = observer.visited[b], observer.ring[b], observer.travel[b]
+    table_code, table_command = work.table_code, work.table_command
+    for r in range(robots):
+        table_code[r] = -1
+    trail, entered, last = observer.trail[b], observer.entered[b], observer.last[b]
+    ring, travel = observer.ring[b], observer.travel[b]
     per_cell, cells_x, cells_y = 1.0 / observer.cell, observer.nx, observer.ny
     slot, every = recorder.slot[b], recorder.every
     rec_pose, rec_command, rec_code, rec_touching = recorder.pose, recorder.command, \
@@ -105,10 +109,14 @@ def _arena_season(b: int, steps: int, population: Population, geometry: Geometry
                 code = sensor_code(arena_pose, r, radius, geometry, senses, work, key,
                                    cos_h[r], sin_h[r]) & code_mask[b, r]
                 st[CODE] = code
-                c = tables[b, r, code]
-                if c == UNSEEN:
-                    c = network_command(words[b, r], connectivity[b], groups, code)
-                    tables[b, r, code] = c
+                if code == table_code[r]:
+                    c = table_command[r]
+                else:
+                    c = tables[b, r, code]
+                    if c == UNSEEN:
+                        c = network_command(words[b, r], connectivity[b], groups, code)
+                        tables[b, r, code] = c
+                    table_code[r], table_command[r] = code, c
                 command[r] = c
                 if c == TRS2 or c == TLS2:
                     st[HOLD_COMMAND] = c
@@ -127,7 +135,7 @@ def _arena_season(b: int, steps: int, population: Population, geometry: Geometry
             st = status[b, r]
             moved = math.hypot(arena_pose[r, 0] - before[r, 0], arena_pose[r, 1] - before[r, 1])
             distance[b, r] += moved
-            watch_robot(visited, ring, travel, r, window_step, arena_pose[r, 0],
+            watch_robot(trail, entered, last, ring, travel, r, window_step, arena_pose[r, 0],
                         arena_pose[r, 1], moved, per_cell, cells_x, cells_y)
             collided = touching[r] and (st[TOUCHING] == 0 or not rescuing[r])
             st[TOUCHING] = 1 if touching[r] else 0

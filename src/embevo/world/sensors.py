@@ -15,7 +15,7 @@ import math
 import numba
 import numpy as np
 
-from embevo.world.clearance import clearance_at
+from embevo.world.clearance import arena_may_be_near
 from embevo.world.geometry import (
     SQUARED_SLACK,
     cell_of,
@@ -90,7 +90,7 @@ def sensor_code(pose: np.ndarray, r: int, radius: float, geometry: Geometry, sen
     x, y = pose[r, 0], pose[r, 1]
     reach = senses.reach
     free, dirs_x, dirs_y, near = scratch.free, scratch.dirs_x, scratch.dirs_y, scratch.near
-    arena_near = clearance_at(x, y, geometry) <= reach
+    arena_near = arena_may_be_near(x, y, reach, r, geometry, scratch)
     robots_near = neighbours(r, False, geometry, scratch)
     aimed = arena_near or robots_near > 0
     if aimed:

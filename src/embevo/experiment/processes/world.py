@@ -179,7 +179,7 @@ class WorldProcess:
         levels = np.array([[ready.get(i, (0, 0, 0)) for i in range(1, robots + 1)]])
         world.configure(tables=np.zeros((1, robots, CODE_COUNT), dtype=np.uint8),
                         enabled=np.ones((1, robots, 8), dtype=bool), levels=levels)
-        score, distance = world.begin_season()
+        score, distance = world.begin_season(self.config.season_steps)
         rec = buffers(Recording(1, (0,)), 1, robots, 1)
         executed, collided = [NONE] * robots, [False] * robots
         commands = [0] * robots
@@ -218,8 +218,7 @@ class WorldProcess:
             "lockstep": self.lockstep,
             "coverage": seen.coverage[0].tolist(),
             "loop_share": [finite_or_none(v) for v in seen.loop_share[0]],
-            "joint_coverage": joint_coverage(seen.visited[0].reshape(robots, -1),
-                                             world.reachable, live)}))
+            "joint_coverage": joint_coverage(seen.visited[0], world.reachable, live)}))
 
     def _commands(self, c: Link, inbox: Inbox, t: int, ask: dict[int, bytes],
                   until: float | None) -> dict[int, int]:

@@ -29,6 +29,7 @@ from embevo.radio.frames import Channel
 from embevo.ramnet import compile_tables
 from embevo.world.arena import box_corners
 from embevo.world.body import Body, SensorModel
+from embevo.world.entered_cells import EnteredCells
 from embevo.world.exploration import COVER_CELL
 
 PAGE = 500
@@ -177,18 +178,33 @@ def season(store: Store, replicate: int, generation: int) -> dict:
     every, arrays = recorded
     stride = max(1, math.ceil(len(arrays["pose"]) / MAX_SAMPLES))
     pose = np.round(arrays["pose"][::stride].astype(np.float64), 4)
-    code, visited = arrays.get("code"), arrays.get("visited")
+    code = arrays.get("code")
     step = float(store.config_data()["season"]["step"])
-    cells = None
-    if visited is not None and visited.ndim == 3:
-        cells = {"cell": COVER_CELL, "nx": int(visited.shape[1]), "ny": int(visited.shape[2]),
-                 "robots": [np.flatnonzero(v).tolist() for v in visited]}
     return {"replicate": replicate, "generation": generation,
             "interval": every * stride * step, "samples": len(pose),
             "pose": pose.tolist(), "command": arrays["command"][::stride].tolist(),
             "touching": arrays["touching"][::stride].astype(int).tolist(),
             "code": None if code is None else code[::stride].tolist(),
-            "visited": cells}
+            "visited": visited_cells(arrays)}
+
+
+def visited_cells(arrays) -> dict | None:
+    """A recorded season's coverage cells as the page draws them (cell side, grid size,
+    each robot's cell indices), from the sparse record (`world.entered_cells`) or the
+    maps of every cell that records made before it hold; None for records without them or
+    whose cells do not hold together."""
+    if "visited_cells" in arrays:
+        try:
+            entered = EnteredCells.from_arrays(arrays)
+        except (KeyError, ValueError):
+            return None
+        return {"cell": COVER_CELL, "nx": entered.nx, "ny": entered.ny,
+                "robots": [entered.of(r).tolist() for r in range(entered.robots)]}
+    visited = arrays.get("visited")
+    if visited is None or visited.ndim != 3:
+        return None
+    return {"cell": COVER_CELL, "nx": int(visited.shape[1]), "ny": int(visited.shape[2]),
+            "robots": [np.flatnonzero(v).tolist() for v in visited]}
 
 
 def mating(store: Store, replicate: int, generation: int) -> dict:
