@@ -4,7 +4,8 @@ chapter's complex arena tiled so that the density stays the chapter's
 
 Prints two tables:
 - the working season: wall time of a 20 s season of N robots with random networks (one
-  arena, one thread; the best of 3), the cost per robot-step, that cost over the cost at
+  arena, one thread; the median of enough seasons for a million robot-steps, and of at
+  least 3), the cost per robot-step, that cost over the cost at
   N = 6, and the season's speed over real time; and the time to build the arena and the
   world (placement, grids, clearance field). Robots find each other through the robot
   grid and the observer keeps only the cells each robot entered, so what grows with N is
@@ -14,12 +15,13 @@ Prints two tables:
   protocol calls robot after robot on one channel every robot hears; the local protocols
   (`mating.protocol` neighbourhood and gossip, 3 hops) use a 1 m radio range with carrier
   sense and 6 s call windows (as the swarm-1000 preset).
-Run: .venv/bin/python benchmarks/populations.py [--largest N]
+Run: .venv/bin/python benchmarks/populations.py [--largest N] [--no-mating]
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import tempfile
 import time
 from pathlib import Path
@@ -44,11 +46,12 @@ PROTOCOLS = {"chapter": {}, "neighbourhood": {"window": 6.0},
 LOCAL_RADIO = {"range": 1.0, "carrier_sense": True}
 SEASON = 20.0
 REPEATS = 3
+ROBOT_STEPS = 1_000_000
 
 
 def season_seconds(robots: int) -> tuple[float, float]:
-    """(best wall time of a SEASON s working season of `robots` robots, wall time to build
-    their arena and world)."""
+    """(median wall time of a SEASON s working season of `robots` robots, wall time to
+    build their arena and world)."""
     rng = np.random.default_rng(robots)
     spec = NetworkSpec()
     networks = Networks(spec, connectivity_matrix(spec, rng)[None],
@@ -60,13 +63,13 @@ def season_seconds(robots: int) -> tuple[float, float]:
     built = time.perf_counter() - start
     world.configure(networks=networks)
     world.working_season(0.1)
-    best = np.inf
-    for _ in range(REPEATS):
+    walls = []
+    for _ in range(max(REPEATS, math.ceil(ROBOT_STEPS / (robots * SEASON / 0.01)))):
         world.configure(networks=networks)
         start = time.perf_counter()
         world.working_season(SEASON)
-        best = min(best, time.perf_counter() - start)
-    return best, built
+        walls.append(time.perf_counter() - start)
+    return float(np.median(walls)), built
 
 
 def mating_season(robots: int, out: Path, protocol: str) -> tuple[float, float]:
@@ -92,7 +95,11 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--largest", type=int, default=max(POPULATIONS),
                         help="Skip populations above this.")
-    largest = parser.parse_args().largest
+    parser.add_argument("--no-mating", action="store_true",
+                        help="Only the working season (to compare two versions side by side "
+                             "with PYTHONPATH=other/src).")
+    args = parser.parse_args()
+    largest = args.largest
     print(f"working season, {SEASON:.0f} s, one arena at the chapter's density:")
     print("      N   arena   wall (s)   ns per robot-step   vs N = 6   x real time   built (s)")
     base = None
@@ -107,6 +114,8 @@ def main() -> None:
         base = base or per_step
         print(f"  {robots:5d}  {side:5.1f} m  {wall:9.3f}  {per_step:18.1f}  "
               f"{per_step / base:8.2f}  {SEASON / wall:11.1f}  {built:10.1f}")
+    if args.no_mating:
+        return
     print("mating season at 1200 bit/s, per protocol:")
     print("  protocol            N   simulated (s)   wall (s)")
     with tempfile.TemporaryDirectory() as tmp:

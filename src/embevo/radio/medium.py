@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from embevo.radio.airspace import Airspace
 from embevo.radio.frames import Channel
 from embevo.radio.transport import Node
 
@@ -111,11 +112,12 @@ class SimMedium:
         self._events: list[tuple[float, int, Callable[[], None]]] = []
         self._order = itertools.count()
         self._busy_until: dict[int, float] = {}
-        self._on_air: list[Transmission] = []
+        self._air = Airspace(config.range, self._position)
         self._timers: dict[int, float | None] = {}
         self._pending = 0
         self._positions: dict[int, tuple[float, float]] = {}
         self._in_range: dict[int, frozenset[int]] = {}
+        self._places: tuple[np.ndarray, np.ndarray] | None = None
 
     def place(self, positions: Mapping[int, tuple[float, float]]) -> None:
         """Where each node is (metres) for the frames to come: with a range, who hears
@@ -123,6 +125,7 @@ class SimMedium:
         self._positions.update({int(k): (float(x), float(y)) for k, (x, y) in
                                 positions.items()})
         self._in_range.clear()
+        self._places = None
 
     def in_range(self, sender: int) -> frozenset[int]:
         """The nodes within radio range of `sender` (every other node without a range),
@@ -137,19 +140,28 @@ class SimMedium:
         limit = self.config.range
         if limit is None:
             return tuple(n for n in self._ids if n != sender)
-        missing = [n for n in (sender, *self._ids) if n not in self._positions]
-        if missing:
-            raise RuntimeError(f"radio range set but node {missing[0]} was never placed")
-        places = np.array([self._positions[n] for n in self._ids])
-        near = ((places - np.array(self._positions[sender])) ** 2).sum(axis=1) <= limit * limit
-        return tuple(n for n, close in zip(self._ids, near.tolist(), strict=True)
-                     if close and n != sender)
+        if self._places is None:
+            missing = [n for n in self._ids if n not in self._positions]
+            if missing:
+                raise RuntimeError(f"radio range set but node {missing[0]} was never placed")
+            self._places = (np.array(self._ids, dtype=np.int64),
+                            np.array([self._positions[n] for n in self._ids]))
+        ids, places = self._places
+        near = ((places - np.array(self._position(sender))) ** 2).sum(axis=1) <= limit * limit
+        return tuple(int(n) for n in ids[near] if n != sender)
+
+    def _position(self, node: int) -> tuple[float, float]:
+        found = self._positions.get(node)
+        if found is None:
+            raise RuntimeError(f"radio range set but node {node} was never placed")
+        return found
 
     def attach(self, node: Node) -> None:
         """Put `node` on the channel; it is woken by its own `wake_at`."""
         self._nodes[node.node_id] = node
         self._ids = tuple(sorted(self._nodes))
         self._in_range.clear()
+        self._places = None
         self._rearm(node.node_id)
 
     def wake(self, node_id: int) -> None:
@@ -165,7 +177,7 @@ class SimMedium:
         and the counters (the monitor has heard it all)."""
         self._events.clear()
         self._timers.clear()
-        self._on_air.clear()
+        self._air.clear()
         self.stats = MediumStats()
 
     def state(self) -> dict:
@@ -216,22 +228,22 @@ class SimMedium:
         if not self.alive(tx.sender):
             self._pending -= 1
             return
-        self._on_air = [other for other in self._on_air if other.end > tx.start]
-        if self.config.carrier_sense and self._defer(tx):
+        on_air = self._air.meeting(tx, tx.start)
+        if self.config.carrier_sense and self._defer(tx, on_air):
             return
-        for other in self._on_air:
+        for other in on_air:
             self._overlap(other, tx)
             self._overlap(tx, other)
-        self._on_air.append(tx)
+        self._air.add(tx)
         self.stats.sent += 1
         self.stats.log.append(tx)
         self.schedule(tx.end, lambda: self._end(tx))
 
-    def _defer(self, tx: Transmission) -> bool:
+    def _defer(self, tx: Transmission, on_air: list[Transmission]) -> bool:
         """Carrier sense: if the sender hears a frame on air, its own waits until the
         channel is free plus a random back-off (then it listens again)."""
         hears = self.in_range(tx.sender)
-        busy = [other.end for other in self._on_air if other.sender in hears]
+        busy = [other.end for other in on_air if other.sender in hears]
         if not busy:
             return False
         self.stats.deferred += 1

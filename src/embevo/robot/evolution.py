@@ -20,6 +20,7 @@ counted; duplicates are dropped by (source, sequence number).
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 from enum import StrEnum
 
@@ -73,6 +74,13 @@ class SeasonOutcome:
     partner_chromosome: np.ndarray | None = field(default=None, compare=False)
 
 
+@functools.cache
+def everyone(robots: int) -> frozenset[int]:
+    """Robots 1..robots, as every robot believes them alive before its first season: one
+    set shared by all (ten thousand robots each holding their own would take 5 GB)."""
+    return frozenset(range(1, robots + 1))
+
+
 class EvolutionaryControl:
     """One robot's mating-season state machine; see the module docstring."""
 
@@ -88,7 +96,7 @@ class EvolutionaryControl:
         self.counters = RadioCounters()
         self.phase = Phase.WORKING
         self.generation = -1
-        self.known_alive = set(range(1, rules.robots + 1))
+        self.known_alive: set[int] | frozenset[int] = everyone(rules.robots)
         self.outcomes: list[SeasonOutcome] = []
         self.fitness, self.score = 0, 0.0
         self._new_season()
