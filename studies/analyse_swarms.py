@@ -182,11 +182,12 @@ def main() -> None:
            "generations navigating %", "average at the end", "average - chapter",
            "mating s", "frames collided %", "kept (heard no call) %"], rows)
     rows = []
+    labels = [*(str(g) for g in SHOWN), "last"]
     for (robots, protocol), m in sorted(results.items()):
-        last = int(m["last"][0])
-        labels = [label for label, _ in shown_generations(last)]
-        rows.append([str(robots), protocol, *(fmt(m[f"distinct@{g}"], 0, 100) for g in labels),
-                     *(fmt(m[f"genes@{g}"], 3) for g in labels)])
+        rows.append([str(robots), protocol,
+                     *(fmt(m[f"distinct@{g}"], 0, 100) if f"distinct@{g}" in m else "-"
+                       for g in labels),
+                     *(fmt(m[f"genes@{g}"], 3) if f"genes@{g}" in m else "-" for g in labels)])
     table(["N", "protocol", *(f"distinct % @{g}" for g in labels),
            *(f"gene diversity @{g}" for g in labels)], rows)
     if arguments.figure:
