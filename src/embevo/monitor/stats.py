@@ -214,6 +214,14 @@ def movement_warning(store: Store) -> str | None:
     return None
 
 
+def percent(share: float) -> str:
+    """A share as a percentage: one decimal, or two significant digits below 0.1 % (a
+    robot's coverage of an arena a thousand times the chapter's is a few thousandths of
+    a percent, which one decimal would show as 0.0)."""
+    value = 100 * share
+    return f"{value:.1f} %" if not 0 < abs(value) < 0.1 else f"{value:.2g} %"
+
+
 def behaviour_summary(store: Store) -> str:
     """One line on what the robots of the last generation did, as an observer judges it:
     in how many replicates the population navigates, and (medians over replicates) the
@@ -232,7 +240,7 @@ def behaviour_summary(store: Store) -> str:
         return (f"generation {g + 1}: the population navigates in "
                 f"{sum(bool(n.navigates[g]) for n in seen)} of {len(seen)} replicate(s); "
                 f"joint coverage {100 * median('joint_coverage'):.0f} %, median robot: "
-                f"coverage {100 * median('coverage'):.1f} %, loops "
+                f"coverage {percent(median('coverage'))}, loops "
                 f"{100 * median('loop_share'):.0f} % of the time, "
                 f"{median('metres_per_minute'):.1f} m and "
                 f"{median('collisions_per_minute'):.1f} collisions a minute")

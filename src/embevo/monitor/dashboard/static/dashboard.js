@@ -400,7 +400,9 @@ async function showRobot() {
   }
   if (g !== state.generation) return;
   const level = info.levels.map((l, i) => `${["Fast", "Medium", "Slow"][i]} ${l} (${info.velocities[i].toFixed(2)} m/s)`);
-  const share = (v) => (v === null || v === undefined ? "–" : `${(100 * v).toFixed(1)} %`);
+  // two significant digits below 0.1 %: a robot's coverage of a large arena is tiny
+  const share = (v) => (v === null || v === undefined ? "–"
+    : `${100 * v > 0 && 100 * v < 0.1 ? (100 * v).toPrecision(2) : (100 * v).toFixed(1)} %`);
   $("robot-facts").textContent = `fitness ${info.fitness ?? "–"}, ${info.distance === null ? "–" : info.distance.toFixed(2)} m, ` +
     `${info.collisions ?? "–"} collisions, coverage ${share(info.coverage)}, ` +
     `loop share ${share(info.loop_share)}; mating season: ${info.role}` +
