@@ -327,10 +327,10 @@ class EvolutionaryControl:
     def _decide(self) -> None:
         if self.role is not None:
             return
-        missed = set(range(1, self.rules.robots + 1)) - set(self.calls) - {self.node_id}
+        missed = everyone(self.rules.robots) - set(self.calls) - {self.node_id}
         self._choose(keep=bool(missed & self.known_alive), missed=missed)
 
-    def _choose(self, keep: bool, missed: set[int]) -> None:
+    def _choose(self, keep: bool, missed: set[int] | frozenset[int]) -> None:
         """Keep the chromosome, or take this robot's role in the plan over what it heard
         and reproduce; either way, record the season's outcome."""
         if keep:

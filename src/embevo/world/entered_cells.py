@@ -41,11 +41,14 @@ class EnteredCells:
         out[self.of(r)] = True
         return out.reshape(self.nx, self.ny)
 
+    def _owners(self) -> np.ndarray:
+        """The robot of each entry of `cells`."""
+        return np.repeat(np.arange(self.robots), np.diff(self.start))
+
     def counts(self, reachable: np.ndarray) -> np.ndarray:
         """(R,): how many of each robot's cells are marked in `reachable` (nx, ny)."""
-        inside = reachable.ravel().astype(bool)[self.cells]
-        robot = np.repeat(np.arange(self.robots), np.diff(self.start))
-        return np.bincount(robot[inside], minlength=self.robots)
+        inside = np.asarray(reachable, dtype=bool).ravel()[self.cells]
+        return np.bincount(self._owners()[inside], minlength=self.robots)
 
     def union(self, live: Sequence[bool] | np.ndarray | None = None) -> np.ndarray:
         """The cells any robot entered, ascending; only the robots marked in `live` count,
@@ -55,8 +58,7 @@ class EnteredCells:
         live = np.asarray(live, dtype=bool)
         if len(live) != self.robots:
             raise ValueError(f"live marks {len(live)} robots, the arena has {self.robots}")
-        robot = np.repeat(np.arange(self.robots), np.diff(self.start))
-        return np.unique(self.cells[live[robot]])
+        return np.unique(self.cells[live[self._owners()]])
 
     def arrays(self) -> dict[str, np.ndarray]:
         """The arrays a trajectory record stores (`from_arrays` reads them back)."""

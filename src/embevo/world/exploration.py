@@ -317,4 +317,5 @@ def joint_coverage(entered: EnteredCells, reachable: np.ndarray,
     """The share of reachable cells that any robot of one arena entered; only the robots
     marked in `live` count, when it is given."""
     cells = entered.union(live)
-    return float(reachable.ravel().astype(bool)[cells].sum()) / max(1, int(reachable.sum()))
+    return float(np.asarray(reachable, dtype=bool).ravel()[cells].sum()) / max(
+        1, int(reachable.sum()))
