@@ -4,18 +4,20 @@ chapter's complex arena tiled so that the density stays the chapter's
 
 Prints two tables:
 - the working season: wall time of a 20 s season of N robots with random networks (one
-  arena, one thread; the median of enough seasons for a million robot-steps, and of at
-  least 3), the cost per robot-step, that cost over the cost at
-  N = 6, and the season's speed over real time; and the time to build the arena and the
-  world (placement, grids, clearance field). Robots find each other through the robot
-  grid and the observer keeps only the cells each robot entered, so what grows with N is
-  how often a robot's data misses the processor's caches.
+  arena; the median of enough seasons for a million robot-steps, and of at least 3), the
+  wall time per robot-step, that over the figure at N = 6, and the season's speed over
+  real time; and the time to build the arena and the world (placement, grids, clearance
+  field). An arena of 1,000 robots or more is stepped in lanes, one thread a lane
+  (`world.lanes`; `--threads 1` for one thread, the cost of a robot-step on one core).
+  Robots find each other through the robot grid and the observer keeps only the cells
+  each robot entered, so what grows with N on one core is how often a robot's data
+  misses the processor's caches.
 - the mating season, per protocol: its simulated length and the wall time to simulate it,
   per N, through the runner (10,086 robots for the local protocols only). The chapter's
   protocol calls robot after robot on one channel every robot hears; the local protocols
   (`mating.protocol` neighbourhood and gossip, 3 hops) use a 1 m radio range with carrier
   sense and 6 s call windows (as the swarm-1000 preset).
-Run: .venv/bin/python benchmarks/populations.py [--largest N] [--no-mating]
+Run: .venv/bin/python benchmarks/populations.py [--largest N] [--no-mating] [--threads T]
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ import tempfile
 import time
 from pathlib import Path
 
+import numba
 import numpy as np
 
 from embevo.experiment.config import ConfigError, load_config, parse_config
@@ -98,9 +101,16 @@ def main() -> None:
     parser.add_argument("--no-mating", action="store_true",
                         help="Only the working season (to compare two versions side by side "
                              "with PYTHONPATH=other/src).")
+    parser.add_argument("--threads", type=int, default=None,
+                        help="Threads to step with (default: numba's, one a core).")
     args = parser.parse_args()
+    if args.threads is not None:
+        if not 1 <= args.threads <= numba.config.NUMBA_NUM_THREADS:
+            parser.error(f"--threads must be 1 to {numba.config.NUMBA_NUM_THREADS}")
+        numba.set_num_threads(args.threads)
     largest = args.largest
-    print(f"working season, {SEASON:.0f} s, one arena at the chapter's density:")
+    print(f"working season, {SEASON:.0f} s, one arena at the chapter's density, "
+          f"{numba.get_num_threads()} threads:")
     print("      N   arena   wall (s)   ns per robot-step   vs N = 6   x real time   built (s)")
     base = None
     for robots in (n for n in POPULATIONS if n <= largest):

@@ -41,7 +41,7 @@ def late_pieces(population: Population, geometry: Geometry, drive: Drive,
     return [
         (resolve_contacts, (typeof(population.pose[0]), typeof(drive.radius),
                             typeof(geometry), typeof(row))),
-        (end_of_step, (typeof(observer), i64, i64)),
+        (end_of_step, (typeof(observer), i64, i64, i64)),
         (wheel_speeds, (typeof(row.command[0]), f64, f64)),
         (integrate_facing, (f64,) * 9),
         (sector_of, (f64,)),

@@ -25,22 +25,24 @@ def sector_of(bearing: float) -> int:
 @numba.njit(cache=True, error_model="numpy", inline="always")
 def _push_out(pose, r, px, py, reach, tolerance, touching, depth, contact_angle) -> bool:
     """Keep robot r's centre at least `reach` from point p, noting the contact; whether
-    it had to be pushed."""
+    its centre moved."""
     dx, dy = pose[r, 0] - px, pose[r, 1] - py
     if farther_than(dx, dy, reach + tolerance):
         return False
     dist = math.hypot(dx, dy)
     overlap = reach - dist
+    moved = False
     if overlap > -tolerance:
         if dist > 0:
             push = 0.0 if overlap < 0.0 else overlap
-            pose[r, 0] += dx / dist * push
-            pose[r, 1] += dy / dist * push
+            x, y = pose[r, 0] + dx / dist * push, pose[r, 1] + dy / dist * push
+            moved = x != pose[r, 0] or y != pose[r, 1]
+            pose[r, 0], pose[r, 1] = x, y
         touching[r] = True
         if overlap >= depth[r]:
             depth[r] = overlap
             contact_angle[r] = math.atan2(-dy, -dx)
-    return overlap > 0.0
+    return moved
 
 
 TOLERANCE = 1e-6
@@ -57,10 +59,13 @@ def resolve_contacts(pose: np.ndarray, radius: float, geometry: Geometry,
     `scratch.touching[r]` becomes True when robot r touches anything, and
     `scratch.contact_angle[r]` the world direction from its centre to the deepest
     contact. Each pass pushes pairs in the order of all pairs (r, q > r), then each
-    robot out of the arena; a pass that
-    pushes nothing leaves the next ones nothing to do, so passes stop there. A contact
-    within the tolerance but without overlap still gives its direction (depth starts
-    below any overlap).
+    robot out of the arena. A pass that moves no robot leaves the next ones nothing to
+    do, so passes stop there: the next would find the same contacts and note them again
+    as they are. (A pair whose overlap is below what a push can move, a rounding's
+    worth, is pushed by nothing: stopping at the first pass that pushes nothing would
+    repeat such a pass up to the limit, and among thousands of robots there is nearly
+    always one such pair.) A contact within the tolerance but without overlap still
+    gives its direction (depth starts below any overlap).
     """
     robots = pose.shape[0]
     depth, touching, contact_angle, near = scratch.depth, scratch.touching, \
@@ -83,13 +88,13 @@ def resolve_contacts(pose: np.ndarray, radius: float, geometry: Geometry,
                 dist = math.hypot(dx, dy)
                 overlap = 2 * radius - dist
                 if overlap > -TOLERANCE:
-                    pushed = pushed or overlap > 0.0
                     ux, uy = (dx / dist, dy / dist) if dist > 0 else (1.0, 0.0)
                     push = 0.5 * (0.0 if overlap < 0.0 else overlap)
-                    pose[r, 0] -= ux * push
-                    pose[r, 1] -= uy * push
-                    pose[q, 0] += ux * push
-                    pose[q, 1] += uy * push
+                    rx, ry = pose[r, 0] - ux * push, pose[r, 1] - uy * push
+                    qx, qy = pose[q, 0] + ux * push, pose[q, 1] + uy * push
+                    pushed = pushed or (rx != pose[r, 0] or ry != pose[r, 1]
+                                        or qx != pose[q, 0] or qy != pose[q, 1])
+                    pose[r, 0], pose[r, 1], pose[q, 0], pose[q, 1] = rx, ry, qx, qy
                     touching[r] = True
                     touching[q] = True
                     if overlap >= depth[r]:

@@ -191,24 +191,32 @@ def watch_robot(trail: np.ndarray, entered: np.ndarray, last: np.ndarray, ring: 
 
 
 @kernel_part(_nrt=False)
-def end_of_step(observer: Observer, b: int, robots: int) -> None:
-    """After every robot of arena b was watched for a control period: count the step into
-    the window, and at the window's end judge each robot's loop and start the next window
-    where the last one ended."""
-    k = observer.at[b] + 1
+def end_of_step(observer: Observer, b: int, first: int, past: int) -> None:
+    """After robots first..past - 1 of arena b were watched for a control period: at the
+    window's end judge each one's loop and start its next window where the last one
+    ended. The arena's count of the step is `count_step`'s, once every robot was judged
+    (robots may be judged in lanes, `world.lanes`)."""
     last = observer.ring.shape[2] - 1
-    if k < last:
-        observer.at[b] = k
+    if observer.at[b] + 1 < last:
         return
-    for r in range(robots):
+    for r in range(first, past):
         ring = observer.ring[b, r]
         if observer.travel[b, r] >= observer.loop_travel and fits_in_circle(
                 ring, observer.order, observer.loop_radius):
             observer.loops[b, r] += 1
         ring[0, 0], ring[0, 1] = ring[last, 0], ring[last, 1]
         observer.travel[b, r] = 0.0
-    observer.windows[b] += 1
-    observer.at[b] = 0
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def count_step(observer: Observer, b: int) -> None:
+    """Count a control period into arena b's loop window; at its end, start the next."""
+    k = observer.at[b] + 1
+    if k < observer.ring.shape[2] - 1:
+        observer.at[b] = k
+    else:
+        observer.windows[b] += 1
+        observer.at[b] = 0
 
 
 @kernel_part()

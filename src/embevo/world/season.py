@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 import os
+import threading
 from concurrent.futures import ThreadPoolExecutor
 
 import numba
@@ -19,7 +20,7 @@ from embevo.genome import PER_FULL_SPEED
 from embevo.ramnet import UNSEEN, network_command
 from embevo.world.compile_ahead import start_compiling_ahead
 from embevo.world.contacts import resolve_contacts, sector_of
-from embevo.world.exploration import end_of_step, watch_robot
+from embevo.world.exploration import count_step, end_of_step, watch_robot
 from embevo.world.kernel_data import (
     Drive,
     Geometry,
@@ -31,6 +32,7 @@ from embevo.world.kernel_data import (
     kernel,
     scratch_row,
 )
+from embevo.world.lanes import lane_robots, lane_scratch, lanes_for, meet, new_gates
 from embevo.world.motion import integrate_facing, wheel_speeds
 from embevo.world.neighbours import clear_robots, file_robots
 from embevo.world.noise import step_key
@@ -52,9 +54,10 @@ FF, TRL, TLL = int(Command.FF), int(Command.TRL), int(Command.TLL)
 
 
 @kernel()
-def _arena_season(b: int, steps: int, population: Population, geometry: Geometry,
-                  senses: Senses, drive: Drive, params: np.ndarray, recorder: Recorder,
-                  scratch: Scratch, observer: Observer) -> None:
+def _arena_season(b: int, steps: int, lane: int, lanes: int, gate: np.ndarray,
+                  population: Population, geometry: Geometry, senses: Senses, drive: Drive,
+                  params: np.ndarray, recorder: Recorder, scratch: Scratch,
+                  observer: Observer) -> None:
     pose, status, speeds, score = population.pose, population.status, population.speeds, \
         population.score
     tables, words, connectivity = population.tables, population.words, population.connectivity
@@ -70,7 +73,9 @@ def _arena_season(b: int, steps: int, population: Population, geometry: Geometry
         work.contact_angle, work.before
     cos_h, sin_h, facing = work.cos_h, work.sin_h, work.facing
     table_code, table_command = work.table_code, work.table_command
-    for r in range(robots):
+    lo, hi = lane_robots(robots, lane, lanes)
+    lead, together = lane == 0, lanes > 1
+    for r in range(lo, hi):
         table_code[r] = -1
     trail, entered, last = observer.trail[b], observer.entered[b], observer.last[b]
     ring, travel = observer.ring[b], observer.travel[b]
@@ -79,9 +84,12 @@ def _arena_season(b: int, steps: int, population: Population, geometry: Geometry
     rec_pose, rec_command, rec_code, rec_touching = recorder.pose, recorder.command, \
         recorder.code, recorder.touching
     for t in range(steps):
+        if lead:
+            file_robots(arena_pose, geometry, work)
+        if together:
+            meet(gate, lanes)
         key = step_key(population.seeds[b], population.clock[b])
-        file_robots(arena_pose, geometry, work)
-        for r in range(robots):
+        for r in range(lo, hi):
             st = status[b, r]
             rescuing[r] = st[DRIVE_LEFT] > 0 or st[TURN_LEFT] > 0
             driving[r] = st[DRIVE_LEFT] > 0
@@ -122,16 +130,24 @@ def _arena_season(b: int, steps: int, population: Population, geometry: Geometry
                     st[HOLD_COMMAND] = c
                     st[HOLD_LEFT] = HOLD - 1
             left[r], right[r] = wheel_speeds(command[r], speeds[b, r, FAST], speeds[b, r, MEDIUM])
-        clear_robots(robots, work)
+        if together:
+            meet(gate, lanes)
+        if lead:
+            clear_robots(robots, work)
         window_step = observer.at[b] + 1
-        for r in range(robots):
+        for r in range(lo, hi):
             before[r, 0], before[r, 1] = arena_pose[r, 0], arena_pose[r, 1]
             (arena_pose[r, 0], arena_pose[r, 1], arena_pose[r, 2], facing[r], cos_h[r],
              sin_h[r]) = integrate_facing(arena_pose[r, 0], arena_pose[r, 1], arena_pose[r, 2],
                                           cos_h[r], sin_h[r], left[r], right[r], wheel_base,
                                           dt)
-        resolve_contacts(arena_pose, radius, geometry, work)
-        for r in range(robots):
+        if together:
+            meet(gate, lanes)
+        if lead:
+            resolve_contacts(arena_pose, radius, geometry, work)
+        if together:
+            meet(gate, lanes)
+        for r in range(lo, hi):
             st = status[b, r]
             moved = math.hypot(arena_pose[r, 0] - before[r, 0], arena_pose[r, 1] - before[r, 1])
             distance[b, r] += moved
@@ -152,7 +168,12 @@ def _arena_season(b: int, steps: int, population: Population, geometry: Geometry
             moving = (c == FF or c == TRL or c == TLL) and speeds[b, r, FAST] > 0.0
             account_step(params, score[b, r], c, moving, collided, st[CODE],
                          speeds[b, r, FAST] * PER_FULL_SPEED)
-        end_of_step(observer, b, robots)
+        end_of_step(observer, b, lo, hi)
+        if together:
+            meet(gate, lanes)
+        if not lead:
+            continue
+        count_step(observer, b)
         if slot >= 0 and t % every == 0:
             k = t // every
             for r in range(robots):
@@ -173,28 +194,57 @@ def run_season(steps: int, population: Population, geometry: Geometry, senses: S
     Each arena is one call of the compiled arena season, which releases the GIL; the
     arenas are cut into one run of consecutive arenas per thread (`numba.get_num_threads()`),
     so that two threads never write next to each other (neighbouring arenas share cache
-    lines). One compiled kernel so serves every batch: a compiled parallel loop around it
-    would be a second kernel, compiled apart at as much cost again (8 to 12 s on a cold
-    cache). Arenas share nothing, so the order they run in changes nothing. Before the
-    kernel's first call in a process, a second process may start compiling its late
-    pieces (`compile_ahead`)."""
+    lines). Fewer arenas than threads, each of many robots, are stepped in lanes instead:
+    one call per lane, the lanes of an arena meeting at its gate (`world.lanes`). One
+    compiled kernel so serves every batch: a compiled parallel loop around it would be a
+    second kernel, compiled apart at as much cost again (8 to 12 s on a cold cache).
+    Arenas share nothing, so the order they run in changes nothing. Before the kernel's
+    first call in a process, a second process may start compiling its late pieces
+    (`compile_ahead`)."""
     # `overloads`, not `signatures`: that builds a list, 80 us a call, more than a control
     # period of six robots costs (an environment calls this every period)
     if not numba.config.DISABLE_JIT and not _arena_season.overloads:
         start_compiling_ahead()
-    arenas = population.pose.shape[0]
+    arenas, robots = population.pose.shape[:2]
+    rest = (population, geometry, senses, drive, params, recorder)
+    threads = min(arenas, numba.get_num_threads())
+    lanes = lanes_for(arenas, robots, numba.get_num_threads())
+    if lanes > 1:
+        _run_in_lanes(steps, lanes, rest, scratch, observer)
+        return
 
     def seasons_of(run: range) -> None:
         for b in run:
-            _arena_season(b, steps, population, geometry, senses, drive, params, recorder,
-                          scratch, observer)
+            _arena_season(b, steps, 0, 1, _ALONE, *rest, scratch, observer)
 
-    threads = min(arenas, numba.get_num_threads())
     if threads <= 1:
         seasons_of(range(arenas))
         return
     runs = [range(arenas * t // threads, arenas * (t + 1) // threads) for t in range(threads)]
     list(arena_threads(threads).map(seasons_of, runs))
+
+
+_ALONE = new_gates(1)[0]
+"""The gate of an arena stepped in one lane (never met at)."""
+_lanes_running = threading.Lock()
+"""One season in lanes at a time in a process: the lanes of an arena must all have a
+thread at once, or the first would wait for ever at the gate."""
+
+
+def _run_in_lanes(steps: int, lanes: int, rest: tuple, scratch: Scratch,
+                  observer: Observer) -> None:
+    """Every arena stepped in `lanes` lanes, each lane on a thread of its own."""
+    arenas = rest[0].pose.shape[0]
+    gates = new_gates(arenas)
+    works = [scratch] + [lane_scratch(scratch) for _ in range(lanes - 1)]
+
+    def lane_of(task: tuple[int, int]) -> None:
+        b, lane = task
+        _arena_season(b, steps, lane, lanes, gates[b], *rest, works[lane], observer)
+
+    tasks = [(b, lane) for b in range(arenas) for lane in range(lanes)]
+    with _lanes_running:
+        list(arena_threads(len(tasks)).map(lane_of, tasks))
 
 
 _pools: dict[tuple[int, int], ThreadPoolExecutor] = {}
