@@ -436,3 +436,27 @@ def test_the_reproduction_study_is_valid():
     assert len(points) == 4 * 5 + 1
     assert points[-1].label == "exp3 [moving+keep-rate]"
     assert {p.config.experiment.replicates for p in points} == {30}
+
+
+def test_a_task_holds_no_more_replicates_than_fit_one_world():
+    tasks = plan_tasks(points=2, replicates=3, workers=1, most=[1, 8])
+    assert batch_size(2, 3, 1) == 2
+    assert [(t.point, t.replicates) for t in tasks] == [(0, (0,)), (0, (1,)), (0, (2,)),
+                                                        (1, (0, 1)), (1, (2,))]
+
+
+def test_a_sweep_of_ten_thousand_robots_runs_its_replicates_one_a_task(tmp_path):
+    """Three replicates of 10,086 robots would need 30,258 command tables in one world:
+    the sweep takes them (one a task), a run of all three at once is refused."""
+    study = Study.model_validate({"sweep": {"name": "big", "presets": ["swarm-10000"],
+                                            "replicates": 3, "generations": 1}})
+    point, = grid_points(study)
+    assert point.config.experiment.replicates == 3
+    most = 16_384 // point.config.individuals
+    assert most == 1
+    assert [t.replicates for t in plan_tasks(1, 3, 2, most=[most])] == [(0,), (1,), (2,)]
+    config = tmp_path / "three.toml"
+    config.write_text('extends = "swarm-10000"\n[experiment]\nreplicates = 3\n')
+    assert_refused(embevo("run", config, "--out", tmp_path / "run"),
+                   contains="at most 16384 robots in one run")
+    assert not (tmp_path / "run").exists()

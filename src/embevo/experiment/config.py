@@ -292,9 +292,9 @@ def runnable_problems(config: Config) -> list[str]:
         if b >= replicates:
             problems.append(f"record.trajectory_replicates: replicate {b} does not exist "
                             f"(allowed: 0..{replicates - 1})")
-    if replicates * individuals > MAX_COMMAND_TABLES:
-        problems.append(f"experiment.replicates x robots = {replicates * individuals}; "
-                        f"at most {MAX_COMMAND_TABLES} robots in one run "
+    if individuals > MAX_COMMAND_TABLES:
+        problems.append(f"population.robots: {individuals} robots; at most "
+                        f"{MAX_COMMAND_TABLES} robots in one run "
                         f"({CODE_COUNT // 1024} kB of command table each)")
     rules = config.fitness.resolved()
     per_step = sum(abs(v) for v in (rules.clear_second_reward, rules.moving_second_reward,
@@ -320,6 +320,17 @@ def runnable_problems(config: Config) -> list[str]:
                         f"{config.record.trajectory_every} steps needs {size >> 20} MB a season; "
                         f"at most {MAX_TRAJECTORY_BYTES >> 20} MB (raise trajectory_every)")
     return problems
+
+
+def one_world_problem(replicates: int, individuals: int) -> str | None:
+    """Why `replicates` replicates of `individuals` robots cannot run in one world (one
+    run, or one task of a sweep, holds its replicates side by side), or None."""
+    if replicates * individuals <= MAX_COMMAND_TABLES:
+        return None
+    return (f"experiment.replicates x robots = {replicates * individuals}; at most "
+            f"{MAX_COMMAND_TABLES} robots in one run ({CODE_COUNT // 1024} kB of command "
+            f"table each): run fewer replicates at once, or sweep them "
+            f"(`embevo sweep` runs {MAX_COMMAND_TABLES // individuals} at a time)")
 
 
 def parse_config(data: dict, source: str = "<config>") -> Config:

@@ -26,7 +26,7 @@ from pathlib import Path
 
 from embevo import __version__
 from embevo.experiment import runfolder
-from embevo.experiment.config import ConfigError, parse_config
+from embevo.experiment.config import MAX_COMMAND_TABLES, ConfigError, parse_config
 from embevo.experiment.runs import start_run
 from embevo.experiment.study import GridPoint, Study, SweepError, grid_points, study_from_data
 from embevo.monitor.store import STORE_NAME, Store
@@ -79,14 +79,17 @@ def batch_size(points: int, replicates: int, workers: int) -> int:
 
 
 def plan_tasks(points: int, replicates: int, workers: int,
-               recorded: set[tuple[int, int]] = frozenset()) -> list[Task]:
+               recorded: set[tuple[int, int]] = frozenset(),
+               most: Sequence[int] | None = None) -> list[Task]:
     """The tasks of a sweep still to run, grid point after grid point: the replicates not
-    in `recorded` (point, replicate), batched for `workers`."""
+    in `recorded` (point, replicate), batched for `workers`, at most most[p] replicates a
+    task of point p (as many as fit one world: `config.one_world_problem`)."""
     size = batch_size(points, replicates, workers)
     tasks = []
     for p in range(points):
+        cut = min(size, most[p]) if most else size
         ids = [b for b in range(replicates) if (p, b) not in recorded]
-        tasks += [Task(p, tuple(ids[i:i + size])) for i in range(0, len(ids), size)]
+        tasks += [Task(p, tuple(ids[i:i + cut])) for i in range(0, len(ids), cut)]
     return tasks
 
 
@@ -216,7 +219,9 @@ class Sweep:
     def missing(self, workers: int) -> list[Task]:
         """The tasks whose records are not in the store yet, batched for `workers`."""
         return plan_tasks(len(self.points), self.spec.replicates, workers,
-                          self.store.recorded())
+                          self.store.recorded(),
+                          [max(1, MAX_COMMAND_TABLES // p.config.individuals)
+                           for p in self.points])
 
     def run(self, client, workers: int, threads: int | None,
             progress: Callable[[TaskDone], None] | None = None) -> None:
