@@ -1,8 +1,9 @@
 """The compiled working season: every arena of a batch stepped for a number of control
-periods, arenas in parallel. One step: all robots sense, the network (or the held command,
-or the rescue routine, or the reference random walk) picks wheel speeds, all move,
-contacts are resolved, collisions start rescues, the supervisor scores the step, and the
-observer notes where each robot went (`world.exploration`)."""
+periods, arenas in parallel (or a large arena's robots in lanes, `world.lanes`). One
+step: all robots sense, the network (or the held command, or the rescue routine, or the
+reference random walk) picks wheel speeds, all move, contacts are resolved, collisions
+start rescues, the supervisor scores the step, and the observer notes where each robot
+went (`world.exploration`)."""
 
 from __future__ import annotations
 
@@ -58,6 +59,9 @@ def _arena_season(b: int, steps: int, lane: int, lanes: int, gate: np.ndarray,
                   population: Population, geometry: Geometry, senses: Senses, drive: Drive,
                   params: np.ndarray, recorder: Recorder, scratch: Scratch,
                   observer: Observer) -> None:
+    """Arena b stepped `steps` control periods, state in place: all its robots, or those
+    of lane `lane` of `lanes` (the lanes of an arena meet at its `gate`; the first does
+    what the robots share, `world.lanes`)."""
     pose, status, speeds, score = population.pose, population.status, population.speeds, \
         population.score
     tables, words, connectivity = population.tables, population.words, population.connectivity
