@@ -1,5 +1,6 @@
 """One arena's robots stepped in lanes, one thread a lane (`world.lanes`): the same
-records as one thread, the gate the lanes meet at, and when lanes are used."""
+records as one thread from the same compiled kernel (a lane's working arrays have the
+types of the first lane's), the gate the lanes meet at, and when lanes are used."""
 
 import threading
 
@@ -10,9 +11,8 @@ import pytest
 from embevo.ramnet import Networks, connectivity_matrix
 from embevo.world import BatchWorld, SensorModel, load_arena
 from embevo.world import lanes as lanes_module
-from embevo.world.lanes import lane_robots, lanes_for, meet, new_gates
+from embevo.world.lanes import lane_robots, lane_scratch, lanes_for, meet, new_gates
 from embevo.world.recording import Recording
-from embevo.world.season import _arena_season
 from tests.kits.world import EXP1, SPEC
 
 
@@ -108,4 +108,6 @@ def test_a_season_in_lanes_records_what_one_thread_records(threads, monkeypatch)
     assert one_state.keys() == many_state.keys()
     for key in one_state:
         assert np.array_equal(one_state[key], many_state[key], equal_nan=True), key
-    assert len(_arena_season.overloads) == 1
+    world = in_lanes
+    scratch = world.kernel_arguments(*world.begin_season())[6]
+    assert numba.typeof(lane_scratch(scratch)) == numba.typeof(scratch)

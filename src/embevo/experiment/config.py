@@ -27,12 +27,13 @@ from pydantic import (
 from embevo.experiment.central_config import CentralSection, central_problems
 from embevo.experiment.config_errors import describe_error
 from embevo.experiment.handdesigned import HAND_DESIGNED_GROUPS
+from embevo.experiment.one_world import one_world_problem
 from embevo.experiment.references import CONSTANT_INITS
 from embevo.fitness import COMMAND_NAMES, FITNESS_PRESETS, FitnessRules, resolve_rules
 from embevo.genome import REGIONS, ChromosomeLayout
 from embevo.monitor.navigation import DEFAULT_THRESHOLDS as NAVIGATES
 from embevo.radio.frames import MAX_CHROMOSOME_BITS, MAX_ROBOT_ID
-from embevo.ramnet import CODE_COUNT, NetworkSpec
+from embevo.ramnet import NetworkSpec
 from embevo.selection import STRATEGIES
 from embevo.tomlfiles import read_named_toml, shipped_files
 from embevo.world.body import RANGE_SETTINGS
@@ -42,8 +43,6 @@ MAX_SEASON_STEPS = 1_000_000
 """Most control periods in one working season (10,000 s at the chapter's 10 ms)."""
 MAX_TRAJECTORY_BYTES = 1 << 30
 """Most memory the recorded trajectories of one working season may take."""
-MAX_COMMAND_TABLES = 16_384
-"""Most robots in one batch (replicates x robots): each has a 64 kB command table."""
 MAX_OBSERVER_BYTES = 1 << 30
 """Most memory the observer's trails and loop windows may take in one batch."""
 TRAJECTORY_SAMPLE_BYTES = 3 * 4 + 1 + 4 + 1
@@ -292,10 +291,9 @@ def runnable_problems(config: Config) -> list[str]:
         if b >= replicates:
             problems.append(f"record.trajectory_replicates: replicate {b} does not exist "
                             f"(allowed: 0..{replicates - 1})")
-    if individuals > MAX_COMMAND_TABLES:
-        problems.append(f"population.robots: {individuals} robots; at most "
-                        f"{MAX_COMMAND_TABLES} robots in one run "
-                        f"({CODE_COUNT // 1024} kB of command table each)")
+    too_many = one_world_problem("population.robots", 1, individuals)
+    if too_many:
+        problems.append(too_many)
     rules = config.fitness.resolved()
     per_step = sum(abs(v) for v in (rules.clear_second_reward, rules.moving_second_reward,
                                     rules.collision_penalty, rules.streak_penalty,
@@ -320,17 +318,6 @@ def runnable_problems(config: Config) -> list[str]:
                         f"{config.record.trajectory_every} steps needs {size >> 20} MB a season; "
                         f"at most {MAX_TRAJECTORY_BYTES >> 20} MB (raise trajectory_every)")
     return problems
-
-
-def one_world_problem(replicates: int, individuals: int) -> str | None:
-    """Why `replicates` replicates of `individuals` robots cannot run in one world (one
-    run, or one task of a sweep, holds its replicates side by side), or None."""
-    if replicates * individuals <= MAX_COMMAND_TABLES:
-        return None
-    return (f"experiment.replicates x robots = {replicates * individuals}; at most "
-            f"{MAX_COMMAND_TABLES} robots in one run ({CODE_COUNT // 1024} kB of command "
-            f"table each): run fewer replicates at once, or sweep them "
-            f"(`embevo sweep` runs {MAX_COMMAND_TABLES // individuals} at a time)")
 
 
 def parse_config(data: dict, source: str = "<config>") -> Config:

@@ -21,8 +21,9 @@ from embevo import __version__
 from embevo.experiment import runfolder
 from embevo.experiment.builders import Replicate, network_spec, new_replicate, new_world
 from embevo.experiment.checkpoint import CheckpointError, pack_checkpoint, unpack_checkpoint
-from embevo.experiment.config import Config, ConfigError, one_world_problem, parse_config
+from embevo.experiment.config import Config, ConfigError, parse_config
 from embevo.experiment.mating import run_mating_season
+from embevo.experiment.one_world import one_world_problem
 from embevo.genome import ChromosomeLayout, network_genes
 from embevo.monitor.records import (
     DEAD,
@@ -67,7 +68,7 @@ def replicate_ids(config: Config, chosen: Sequence[int] | None) -> tuple[int, ..
     ids = tuple(range(count)) if chosen is None else tuple(int(b) for b in chosen)
     if not ids or len(set(ids)) != len(ids) or not all(0 <= b < count for b in ids):
         raise ValueError(f"replicates {list(ids)} must be distinct, within 0..{count - 1}")
-    problem = one_world_problem(len(ids), config.individuals)
+    problem = one_world_problem("experiment.replicates x robots", len(ids), config.individuals)
     if problem:
         raise RunError(problem)
     return ids

@@ -26,7 +26,8 @@ from pathlib import Path
 
 from embevo import __version__
 from embevo.experiment import runfolder
-from embevo.experiment.config import MAX_COMMAND_TABLES, ConfigError, parse_config
+from embevo.experiment.config import ConfigError, parse_config
+from embevo.experiment.one_world import most_replicates
 from embevo.experiment.runs import start_run
 from embevo.experiment.study import GridPoint, Study, SweepError, grid_points, study_from_data
 from embevo.monitor.store import STORE_NAME, Store
@@ -83,7 +84,7 @@ def plan_tasks(points: int, replicates: int, workers: int,
                most: Sequence[int] | None = None) -> list[Task]:
     """The tasks of a sweep still to run, grid point after grid point: the replicates not
     in `recorded` (point, replicate), batched for `workers`, at most most[p] replicates a
-    task of point p (as many as fit one world: `config.one_world_problem`)."""
+    task of point p (as many as fit one world, `one_world.most_replicates`)."""
     size = batch_size(points, replicates, workers)
     tasks = []
     for p in range(points):
@@ -220,8 +221,7 @@ class Sweep:
         """The tasks whose records are not in the store yet, batched for `workers`."""
         return plan_tasks(len(self.points), self.spec.replicates, workers,
                           self.store.recorded(),
-                          [max(1, MAX_COMMAND_TABLES // p.config.individuals)
-                           for p in self.points])
+                          [most_replicates(p.config.individuals) for p in self.points])
 
     def run(self, client, workers: int, threads: int | None,
             progress: Callable[[TaskDone], None] | None = None) -> None:
