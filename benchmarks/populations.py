@@ -110,7 +110,7 @@ def main() -> None:
         numba.set_num_threads(args.threads)
     largest = args.largest
     print(f"working season, {SEASON:.0f} s, one arena at the chapter's density, "
-          f"{numba.get_num_threads()} threads:")
+          f"{numba.get_num_threads()} thread{'s' if numba.get_num_threads() > 1 else ''}:")
     print("      N   arena   wall (s)   ns per robot-step   vs N = 6   x real time   built (s)")
     base = None
     for robots in (n for n in POPULATIONS if n <= largest):
