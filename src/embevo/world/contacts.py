@@ -61,11 +61,11 @@ def resolve_contacts(pose: np.ndarray, radius: float, geometry: Geometry,
     contact. Each pass pushes pairs in the order of all pairs (r, q > r), then each
     robot out of the arena. A pass that moves no robot leaves the next ones nothing to
     do, so passes stop there: the next would find the same contacts and note them again
-    as they are. (A pair whose overlap is below what a push can move, a rounding's
-    worth, is pushed by nothing: stopping at the first pass that pushes nothing would
-    repeat such a pass up to the limit, and among thousands of robots there is nearly
-    always one such pair.) A contact within the tolerance but without overlap still
-    gives its direction (depth starts below any overlap).
+    as they are. (A pair that overlaps by less than a push can move, a rounding's worth,
+    overlaps in every pass without moving: passes that stopped only once nothing
+    overlapped would run to the limit, and among thousands of robots there is nearly
+    always such a pair.) A contact within the tolerance but without overlap still gives
+    its direction (depth starts below any overlap).
     """
     robots = pose.shape[0]
     depth, touching, contact_angle, near = scratch.depth, scratch.touching, \
@@ -77,7 +77,7 @@ def resolve_contacts(pose: np.ndarray, radius: float, geometry: Geometry,
     discs, disc_start, disc_ids = geometry.discs, geometry.disc_start, geometry.disc_ids
     cell, nx, ny = geometry.cell, geometry.nx, geometry.ny
     for _ in range(PASSES):
-        pushed = False
+        moved = False
         file_robots(pose, geometry, scratch)
         for r in range(robots):
             for i in range(neighbours(r, True, geometry, scratch)):
@@ -92,7 +92,7 @@ def resolve_contacts(pose: np.ndarray, radius: float, geometry: Geometry,
                     push = 0.5 * (0.0 if overlap < 0.0 else overlap)
                     rx, ry = pose[r, 0] - ux * push, pose[r, 1] - uy * push
                     qx, qy = pose[q, 0] + ux * push, pose[q, 1] + uy * push
-                    pushed = pushed or (rx != pose[r, 0] or ry != pose[r, 1]
+                    moved = moved or (rx != pose[r, 0] or ry != pose[r, 1]
                                         or qx != pose[q, 0] or qy != pose[q, 1])
                     pose[r, 0], pose[r, 1], pose[q, 0], pose[q, 1] = rx, ry, qx, qy
                     touching[r] = True
@@ -115,11 +115,11 @@ def resolve_contacts(pose: np.ndarray, radius: float, geometry: Geometry,
                                             segments[s, 1], segments[s, 2], segments[s, 3])
                 if _push_out(pose, r, px, py, radius, TOLERANCE, touching, depth,
                              contact_angle):
-                    pushed = True
+                    moved = True
             for n in range(disc_start[c], disc_start[c + 1]):
                 d = disc_ids[n]
                 if _push_out(pose, r, discs[d, 0], discs[d, 1], radius + discs[d, 2],
                              TOLERANCE, touching, depth, contact_angle):
-                    pushed = True
-        if not pushed:
+                    moved = True
+        if not moved:
             break
