@@ -211,11 +211,11 @@ def run_season(steps: int, population: Population, geometry: Geometry, senses: S
         start_compiling_ahead()
     arenas, robots = population.pose.shape[:2]
     rest = (population, geometry, senses, drive, params, recorder)
-    threads = min(arenas, numba.get_num_threads())
+    cores = numba.get_num_threads()
+    threads = min(arenas, cores)
     # without numba's JIT (a debugger stepping the kernels as Python) the lanes' gate,
     # compiled atomics, cannot run
-    lanes = 1 if numba.config.DISABLE_JIT else lanes_for(arenas, robots,
-                                                         numba.get_num_threads())
+    lanes = 1 if numba.config.DISABLE_JIT else lanes_for(arenas, robots, cores)
     if lanes > 1:
         _run_in_lanes(steps, lanes, rest, scratch, observer)
         return
