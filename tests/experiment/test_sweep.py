@@ -241,6 +241,27 @@ def test_an_interrupted_sweep_resumes_to_the_same_store(tmp_path, how):
         assert sessions[0]["outcome"] == "interrupted"
 
 
+def test_a_resumed_sweep_gains_replicates_that_equal_a_sweep_of_that_many(tmp_path):
+    path = tiny(tmp_path)
+    args = ["--grid", RATES, "--workers", "1"]
+    assert embevo("sweep", path, "--replicates", "3", *args, "--out", tmp_path / "whole").code == 0
+    out = tmp_path / "out"
+    assert embevo("sweep", path, "--replicates", "2", *args, "--out", out).code == 0
+    before = snapshot(tmp_path)
+    assert_refused(embevo("sweep", "--resume", out, "--replicates", "1"), contains="only gain")
+    assert snapshot(tmp_path) == before
+    grown = embevo("sweep", "--resume", out, "--replicates", "3", "--workers", "1")
+    assert grown.code == 0, grown.err
+    assert [line.split("replicates ")[1].split()[0] for line in grown.err_lines
+            if line.startswith("done:")] == ["2..2", "2..2"]
+    assert sweep_records(out) == sweep_records(tmp_path / "whole")
+    store = SweepStore.open_readonly(out / SWEEP_STORE_NAME)
+    assert store.meta()["spec"]["sweep"]["replicates"] == 3
+    assert {p.config["experiment"]["replicates"] for p in store.points()} == {3}
+    store.close()
+    assert "replicates = 3" in (out / "sweep.toml").read_text()
+
+
 BAD_SWEEPS = [
     (["--grid", "evolution.mutaton_rate=0.1,0.2"], "mutaton_rate"),
     (["--grid", "evolutio.mutation_rate=0.1"], "evolutio"),

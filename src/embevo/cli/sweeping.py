@@ -18,7 +18,8 @@ def sweep(
     experiment: Annotated[str | None, typer.Argument(
         help="A preset, a config file, or a study file ([sweep] and [grid]).")] = None,
     replicates: Annotated[int | None, typer.Option(
-        help="Replicates of every grid point [default: the study file's].")]
+        help="Replicates of every grid point [default: the study file's]; with --resume, "
+             "more than the sweep has adds the new replicates to it.")]
     = None,
     grid: Annotated[list[str] | None, typer.Option(
         help="PATH=V1,V2: a config field and its values; several make a product.")] = None,
@@ -54,10 +55,11 @@ def sweep(
              f"{scheduler!r}")
     try:
         if resume is not None:
-            if experiment or grid or preset or replicates or out or force:
-                fail("--resume takes only the folder (and --scheduler, --workers)")
+            if experiment or grid or preset or out or force:
+                fail("--resume takes only the folder (and --replicates, --scheduler, "
+                     "--workers)")
             check_scheduler(scheduler)
-            active = Sweep.resume(resume)
+            active = Sweep.resume(resume, replicates)
         else:
             spec = command_line_study(experiment, replicates, grid or [], preset or [],
                                       generations, seed)

@@ -107,7 +107,8 @@ class FolderLock:
             self._fd = None
 
 
-def _atomic_write(path: Path, text: str) -> None:
+def atomic_write(path: Path, text: str) -> None:
+    """`text` in `path`, whole or not at all (written beside it, then renamed)."""
     partial = path.with_name(path.name + ".partial")
     partial.write_text(text, encoding="utf-8")
     os.replace(partial, path)
@@ -125,8 +126,8 @@ def write_config(out: Path, config: Config, arena_layout: dict) -> None:
     """`config.toml` and `arena.toml`: together they reproduce the run."""
     header = ("# The resolved config of this run: `embevo run THIS_FILE` reproduces it.\n"
               f"# Written by embevo {__version__}; the arena is ./{ARENA_NAME}.\n\n")
-    _atomic_write(out / ARENA_NAME, f"# The arena of this run.\n\n{tomli_w.dumps(arena_layout)}")
-    _atomic_write(out / CONFIG_NAME, header + tomli_w.dumps(resolved_config(config)))
+    atomic_write(out / ARENA_NAME, f"# The arena of this run.\n\n{tomli_w.dumps(arena_layout)}")
+    atomic_write(out / CONFIG_NAME, header + tomli_w.dumps(resolved_config(config)))
 
 
 def _now() -> str:
@@ -169,7 +170,7 @@ def begin_session(out: Path, record: dict | None = None) -> dict:
         record = read_provenance(out)
     record["sessions"].append({"command": list(sys.argv), "started": _now(), "ended": None,
                                "outcome": "running"})
-    _atomic_write(out / PROVENANCE_NAME, json.dumps(record, indent=2))
+    atomic_write(out / PROVENANCE_NAME, json.dumps(record, indent=2))
     return record
 
 
@@ -178,7 +179,7 @@ def end_session(out: Path, record: dict, outcome: str, done: int,
     """Close this process's session in `run.json` with its outcome and how much is done."""
     record["sessions"][-1].update(ended=_now(), outcome=outcome, **{what: done})
     with contextlib.suppress(OSError):
-        _atomic_write(out / PROVENANCE_NAME, json.dumps(record, indent=2))
+        atomic_write(out / PROVENANCE_NAME, json.dumps(record, indent=2))
 
 
 def read_provenance(out: Path) -> dict:

@@ -15,6 +15,7 @@ is retried by Dask (`retries`). embevo keeps no queue of its own.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import math
 import os
 import socket
@@ -157,6 +158,34 @@ def dask_client(scheduler: str | None, workers: int | None,
         cluster.close()
 
 
+def spec_text(spec: Study) -> str:
+    """A sweep's `sweep.toml`: the study as run, a study file of its own."""
+    import tomli_w
+
+    return ("# The sweep as run: `embevo sweep THIS_FILE` runs it again.\n\n"
+            + tomli_w.dumps(spec.as_data()))
+
+
+def more_replicates(spec: Study, points: Sequence[GridPoint],
+                    replicates: int) -> tuple[Study, list[GridPoint]]:
+    """A sweep's study and grid points with `replicates` replicates a point. Only growth:
+    replicate b's records depend on b alone (its seed is child b of the experiment seed),
+    so the grown sweep records what a sweep of that many from the start does."""
+    if replicates < spec.replicates:
+        raise SweepError(f"--replicates {replicates}: the sweep has {spec.replicates} "
+                         f"replicates a grid point already; a resumed sweep can only gain "
+                         f"replicates")
+    data = spec.as_data()
+    data["sweep"] = {**data["sweep"], "replicates": replicates}
+    grown = study_from_data(data, f"--replicates {replicates}")
+    rebuilt = []
+    for point in points:
+        config = point.config.model_dump(mode="json")
+        config["experiment"] = {**config["experiment"], "replicates": replicates}
+        rebuilt.append(dataclasses.replace(point, config=parse_config(config, point.label)))
+    return grown, rebuilt
+
+
 class Sweep:
     """A sweep into one folder: its spec, grid points, store and lock."""
 
@@ -177,12 +206,9 @@ class Sweep:
         refusal = (f"{out} already holds a sweep; use --force to overwrite it, or "
                    f"`embevo sweep --resume {out}` to finish it")
         runfolder.check_new(out, SWEEP_STORE_NAME, force, refusal)
-        import tomli_w
 
         def write_spec() -> None:
-            (out / SPEC_NAME).write_text(
-                "# The sweep as run: `embevo sweep THIS_FILE` runs it again.\n\n"
-                + tomli_w.dumps(spec.as_data()), encoding="utf-8")
+            runfolder.atomic_write(out / SPEC_NAME, spec_text(spec))
 
         provenance = runfolder.provenance(spec.name, {}, spec.seed if spec.seed is not None
                                           else -1)
@@ -193,8 +219,9 @@ class Sweep:
         return cls(spec, points, store, lock, record)
 
     @classmethod
-    def resume(cls, out: Path) -> Sweep:
-        """The sweep in `out`, to run what it is missing."""
+    def resume(cls, out: Path, replicates: int | None = None) -> Sweep:
+        """The sweep in `out`, to run what it is missing; with `replicates`, grown to that
+        many replicates a grid point (checked before anything is written)."""
         out = Path(out)
         lock = runfolder.FolderLock(out) if out.is_dir() else None
         if lock is None:
@@ -211,7 +238,12 @@ class Sweep:
                 raise SweepError(f"{reader.path}: its sweep cannot be rebuilt ({error})") from None
             finally:
                 reader.close()
+            grown = None if replicates is None else more_replicates(spec, points, replicates)
             store = SweepStore.open(out / SWEEP_STORE_NAME)
+            if grown is not None and grown[0] != spec:
+                spec, points = grown
+                store.grow(spec.as_data(), {p.point: p.record().config for p in points})
+                runfolder.atomic_write(out / SPEC_NAME, spec_text(spec))
         except BaseException:
             lock.release()
             raise

@@ -143,6 +143,13 @@ class SweepStore(Records):
             self._db.execute("INSERT INTO tasks VALUES (?, ?, ?)",
                              (point, min(replicates), json.dumps(list(replicates))))
 
+    def grow(self, spec: dict, configs: dict[int, dict]) -> None:
+        """A sweep given more replicates: its study and its grid points' configs, at once."""
+        with self._guard("record its new replicate count"), self._db:
+            self._db.execute("UPDATE meta SET value = ? WHERE key = 'spec'", (json.dumps(spec),))
+            self._db.executemany("UPDATE points SET config = ? WHERE point = ?",
+                                 [(json.dumps(c), p) for p, c in configs.items()])
+
     def rows(self, table: str, point: int | None = None) -> list[tuple]:
         """Every row of a record table (of one grid point), in key order."""
         if table not in RECORD_TABLES:
