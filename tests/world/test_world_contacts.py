@@ -1,5 +1,6 @@
 import math
 
+import numba
 import numpy as np
 import pytest
 
@@ -7,9 +8,12 @@ from embevo.commands import Command
 from embevo.fitness import rules_named
 from embevo.ramnet import CODE_COUNT
 from embevo.world import BatchWorld, load_arena
+from embevo.world.contacts import resolve_contacts
+from embevo.world.kernel_data import scratch_row
 from embevo.world.recording import Recording
 from embevo.world.season import COLLISIONS, DRIVE_LEFT, SECTOR, TURN_LEFT
 from tests.kits.world import EXP1, advance, open_arena, world_with
+from tests.world.reference_world import reference_contacts
 
 
 def segment_distances(points, segments):
@@ -109,3 +113,47 @@ def test_a_robot_wedged_between_two_walls_spins_free_instead_of_bouncing():
     # spinning free it only grazes the slot's sides as it drives along it
     assert world.status[0, 0, COLLISIONS] <= 60
     assert abs(world.pose[0, 0, 1] - 1.5) > 0.05
+
+
+@numba.njit(cache=True)
+def _resolve(pose, radius, geometry, scratch):
+    resolve_contacts(pose, radius, geometry, scratch_row(scratch, 0))
+
+
+def crowd(rng, robots, spacing, jitter):
+    """Robots on a square lattice of `spacing` (m) from (1, 1), each moved by up to
+    `jitter` along each axis: bodies 0.2 m across pressed together, to be pushed apart."""
+    side = math.ceil(math.sqrt(robots))
+    cells = np.stack(np.divmod(np.arange(robots), side), axis=1).astype(float)
+    xy = 1.0 + cells * spacing + rng.uniform(-jitter, jitter, (robots, 2))
+    return np.concatenate([xy, rng.uniform(-math.pi, math.pi, (robots, 1))], axis=1)
+
+
+@pytest.mark.parametrize(("spacing", "jitter", "wall"), [
+    (0.2, 0.001, 0.899), (0.2, 0.0025, 0.899), (0.2, 0.015, 0.899), (0.2, 0.001, 0.905)])
+@pytest.mark.parametrize("capacity", [None, 3])
+def test_contacts_push_as_every_pair_does_in_four_passes(spacing, jitter, wall, capacity):
+    """Crowds pressed together by up to a few millimetres (later passes push the pairs
+    listed in the first: what pushes there are less than half the margin) or centimetres
+    (pushes farther than that: the later passes find pairs through the grid, from the
+    pair where the limit was crossed on), with room for the candidates or for three only:
+    positions, contacts and their directions are those of pushing every pair, then every
+    robot out of every edge, four times (tests/world/reference_world.py)."""
+    rng = np.random.default_rng(11)
+    arena = open_arena(4.0, cylinders=[((3.05, 2.0), 0.15)], walls=[((0.5, wall), (3.5, wall))])
+    radius = 0.1
+    for robots in (12, 30, 49):
+        poses = crowd(rng, robots, spacing, jitter)
+        world = world_with(arena, poses)
+        scratch = world._scratch
+        if capacity is not None:
+            scratch = scratch._replace(pairs=np.zeros((1, capacity, 2), dtype=np.int64))
+        mine = poses.copy()
+        _resolve(mine, radius, world._geometry, scratch)
+        theirs = poses.copy()
+        touching, angle = np.zeros(robots, dtype=np.bool_), np.zeros(robots)
+        reference_contacts(theirs, radius, arena.segments, arena.discs, touching, angle)
+        assert np.array_equal(mine, theirs)
+        assert np.array_equal(scratch.touching[0], touching)
+        assert touching.sum() >= robots // 2
+        assert np.array_equal(scratch.contact_angle[0][touching], angle[touching])

@@ -31,7 +31,7 @@ from embevo.world.exploration import (
     reachable_cells,
     with_room,
 )
-from embevo.world.grid import build_grid
+from embevo.world.grid import build_grid, cell_edges
 from embevo.world.kernel_data import Drive, Geometry, Population, Recorder, Senses, new_scratch
 from embevo.world.placement import start_poses
 from embevo.world.recording import Recording, Trajectory, buffers
@@ -104,8 +104,7 @@ def arena_geometry(arena: Arena, reach: float, radius: float) -> Geometry:
     grid = build_grid(arena, reach)
     field = clearance_field(arena)
     robot_cell = max(reach + radius, 2 * radius) + ROBOT_CELL_MARGIN
-    return Geometry(arena.segments, arena.discs, grid.seg_start, grid.seg_ids,
-                    grid.disc_start, grid.disc_ids, float(grid.cell), int(grid.nx),
+    return Geometry(*cell_edges(grid, arena.segments, arena.discs), float(grid.cell), int(grid.nx),
                     int(grid.ny), field.lower, float(field.cell), int(field.nx),
                     int(field.ny), float(robot_cell), max(1, int(arena.width // robot_cell)),
                     max(1, int(arena.height // robot_cell)))

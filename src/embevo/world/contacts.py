@@ -23,9 +23,10 @@ def sector_of(bearing: float) -> int:
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
-def _push_out(pose, r, px, py, reach, tolerance, touching, depth, contact_angle) -> bool:
+def _push_out(pose, r, px, py, reach, tolerance, touching, depth, contact_angle,
+              shift) -> bool:
     """Keep robot r's centre at least `reach` from point p, noting the contact; whether
-    its centre moved."""
+    its centre moved (and by how much at most, added to `shift[r]`)."""
     dx, dy = pose[r, 0] - px, pose[r, 1] - py
     if farther_than(dx, dy, reach + tolerance):
         return False
@@ -37,6 +38,7 @@ def _push_out(pose, r, px, py, reach, tolerance, touching, depth, contact_angle)
             push = 0.0 if overlap < 0.0 else overlap
             x, y = pose[r, 0] + dx / dist * push, pose[r, 1] + dy / dist * push
             moved = x != pose[r, 0] or y != pose[r, 1]
+            shift[r] += abs(x - pose[r, 0]) + abs(y - pose[r, 1])
             pose[r, 0], pose[r, 1] = x, y
         touching[r] = True
         if overlap >= depth[r]:
@@ -49,6 +51,93 @@ TOLERANCE = 1e-6
 """Bodies this close (m) count as touching."""
 PASSES = 4
 """Most passes of pushing bodies apart in one step."""
+MARGIN = 0.01
+"""Pairs this much (m) farther apart than touching in a step's first pass are kept as the
+candidates of its later passes (`resolve_contacts`)."""
+SHIFT_LIMIT = 0.5 * MARGIN - 1e-9
+"""The candidates stand while no robot has been pushed farther than this in the step
+(half the margin, less far more than any rounding of the pushes' lengths)."""
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _push_pair(pose, r, q, radius, touching, depth, contact_angle,
+               shift) -> tuple[bool, bool]:
+    """Push robots r and q apart if they overlap, noting the contact: (whether they are
+    within MARGIN of touching, so a candidate for the step's later passes; whether either
+    moved, each by how much at most added to its `shift`)."""
+    dx, dy = pose[q, 0] - pose[r, 0], pose[q, 1] - pose[r, 1]
+    if farther_than(dx, dy, 2 * radius + TOLERANCE):
+        return not farther_than(dx, dy, 2 * radius + TOLERANCE + MARGIN), False
+    dist = math.hypot(dx, dy)
+    overlap = 2 * radius - dist
+    moved = False
+    if overlap > -TOLERANCE:
+        ux, uy = (dx / dist, dy / dist) if dist > 0 else (1.0, 0.0)
+        push = 0.5 * (0.0 if overlap < 0.0 else overlap)
+        rx, ry = pose[r, 0] - ux * push, pose[r, 1] - uy * push
+        qx, qy = pose[q, 0] + ux * push, pose[q, 1] + uy * push
+        moved = rx != pose[r, 0] or ry != pose[r, 1] or qx != pose[q, 0] or qy != pose[q, 1]
+        shift[r] += abs(rx - pose[r, 0]) + abs(ry - pose[r, 1])
+        shift[q] += abs(qx - pose[q, 0]) + abs(qy - pose[q, 1])
+        pose[r, 0], pose[r, 1], pose[q, 0], pose[q, 1] = rx, ry, qx, qy
+        touching[r] = True
+        touching[q] = True
+        if overlap >= depth[r]:
+            depth[r] = overlap
+            contact_angle[r] = math.atan2(uy, ux)
+        if overlap >= depth[q]:
+            depth[q] = overlap
+            contact_angle[q] = math.atan2(-uy, -ux)
+    return True, moved
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _scan_pairs(pose, radius, geometry, scratch, first, after, listed) -> tuple[bool, int]:
+    """The pairs (r, q > r) of filed robots in neighbouring cells pushed apart in order,
+    from robot `first`'s pairs with q above `after` on: (whether a robot moved, how many
+    candidates are listed: `listed` of them before, counted on; -1 if none are to be, or
+    if they cannot stand: too many, or a robot pushed farther than SHIFT_LIMIT)."""
+    near, pairs, shift = scratch.near, scratch.pairs, scratch.shift
+    touching, depth, contact_angle = scratch.touching, scratch.depth, scratch.contact_angle
+    moved = False
+    for r in range(first, pose.shape[0]):
+        for i in range(neighbours(r, True, geometry, scratch)):
+            q = near[i]
+            if r == first and q <= after:
+                continue
+            candidate, pushed = _push_pair(pose, r, q, radius, touching, depth,
+                                           contact_angle, shift)
+            if pushed:
+                moved = True
+                if shift[r] > SHIFT_LIMIT or shift[q] > SHIFT_LIMIT:
+                    listed = -1
+            if candidate and listed >= 0:
+                if listed < pairs.shape[0]:
+                    pairs[listed, 0], pairs[listed, 1] = r, q
+                    listed += 1
+                else:
+                    listed = -1
+    return moved, listed
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _listed_pairs(pose, radius, geometry, scratch, listed) -> tuple[bool, int]:
+    """The `listed` candidate pairs pushed apart in order, as `_scan_pairs` pushes every
+    pair: while no robot has been pushed farther than SHIFT_LIMIT in the step, a pair not
+    listed is farther apart than touching. Once one is, the pairs after are scanned, and
+    the candidates stand no more: (whether a robot moved, the candidates or -1)."""
+    pairs, shift = scratch.pairs, scratch.shift
+    touching, depth, contact_angle = scratch.touching, scratch.depth, scratch.contact_angle
+    moved = False
+    for i in range(listed):
+        r, q = pairs[i, 0], pairs[i, 1]
+        _, pushed = _push_pair(pose, r, q, radius, touching, depth, contact_angle, shift)
+        if pushed:
+            moved = True
+            if shift[r] > SHIFT_LIMIT or shift[q] > SHIFT_LIMIT:
+                _scan_pairs(pose, radius, geometry, scratch, r, q, -1)
+                return True, -1
+    return moved, listed
 
 
 @kernel_part(_nrt=False)
@@ -66,60 +155,46 @@ def resolve_contacts(pose: np.ndarray, radius: float, geometry: Geometry,
     overlapped would run to the limit, and among thousands of robots there is nearly
     always such a pair.) A contact within the tolerance but without overlap still gives
     its direction (depth starts below any overlap).
+
+    The first pass finds pairs through the robot grid and lists those within MARGIN of
+    touching; the later passes push the listed pairs only, as long as no robot has been
+    pushed farther than SHIFT_LIMIT in the step (every pair not listed is then still
+    apart: it was more than MARGIN apart, and each of its robots has moved less than half
+    that). The pushes are those of finding every pair through the grid in every pass.
     """
     robots = pose.shape[0]
-    depth, touching, contact_angle, near = scratch.depth, scratch.touching, \
-        scratch.contact_angle, scratch.near
+    depth, touching, contact_angle, shift = scratch.depth, scratch.touching, \
+        scratch.contact_angle, scratch.shift
     for r in range(robots):
         touching[r] = False
         depth[r] = -math.inf
-    segments, seg_start, seg_ids = geometry.segments, geometry.seg_start, geometry.seg_ids
-    discs, disc_start, disc_ids = geometry.discs, geometry.disc_start, geometry.disc_ids
+        shift[r] = 0.0
+    edges, edges_at = geometry.edges, geometry.edges_at
     cell, nx, ny = geometry.cell, geometry.nx, geometry.ny
-    for _ in range(PASSES):
-        moved = False
+    listed = 0
+    for p in range(PASSES):
         file_robots(pose, geometry, scratch)
-        for r in range(robots):
-            for i in range(neighbours(r, True, geometry, scratch)):
-                q = near[i]
-                dx, dy = pose[q, 0] - pose[r, 0], pose[q, 1] - pose[r, 1]
-                if farther_than(dx, dy, 2 * radius + TOLERANCE):
-                    continue
-                dist = math.hypot(dx, dy)
-                overlap = 2 * radius - dist
-                if overlap > -TOLERANCE:
-                    ux, uy = (dx / dist, dy / dist) if dist > 0 else (1.0, 0.0)
-                    push = 0.5 * (0.0 if overlap < 0.0 else overlap)
-                    rx, ry = pose[r, 0] - ux * push, pose[r, 1] - uy * push
-                    qx, qy = pose[q, 0] + ux * push, pose[q, 1] + uy * push
-                    moved = moved or (rx != pose[r, 0] or ry != pose[r, 1]
-                                        or qx != pose[q, 0] or qy != pose[q, 1])
-                    pose[r, 0], pose[r, 1], pose[q, 0], pose[q, 1] = rx, ry, qx, qy
-                    touching[r] = True
-                    touching[q] = True
-                    if overlap >= depth[r]:
-                        depth[r] = overlap
-                        contact_angle[r] = math.atan2(uy, ux)
-                    if overlap >= depth[q]:
-                        depth[q] = overlap
-                        contact_angle[q] = math.atan2(-uy, -ux)
+        if p == 0 or listed < 0:
+            moved, listed = _scan_pairs(pose, radius, geometry, scratch, 0, -1, listed)
+        else:
+            moved, listed = _listed_pairs(pose, radius, geometry, scratch, listed)
         clear_robots(robots, scratch)
         for r in range(robots):
             if not arena_may_be_near(pose[r, 0], pose[r, 1], radius + TOLERANCE, r, geometry,
                                      scratch):
                 continue
             c = cell_of(pose[r, 0], pose[r, 1], cell, nx, ny)
-            for n in range(seg_start[c], seg_start[c + 1]):
-                s = seg_ids[n]
-                px, py = closest_on_segment(pose[r, 0], pose[r, 1], segments[s, 0],
-                                            segments[s, 1], segments[s, 2], segments[s, 3])
+            for n in range(edges_at[c, 0], edges_at[c, 1]):
+                px, py = closest_on_segment(pose[r, 0], pose[r, 1], edges[n, 0], edges[n, 1],
+                                            edges[n, 2], edges[n, 3])
                 if _push_out(pose, r, px, py, radius, TOLERANCE, touching, depth,
-                             contact_angle):
+                             contact_angle, shift):
                     moved = True
-            for n in range(disc_start[c], disc_start[c + 1]):
-                d = disc_ids[n]
-                if _push_out(pose, r, discs[d, 0], discs[d, 1], radius + discs[d, 2],
-                             TOLERANCE, touching, depth, contact_angle):
+            for n in range(edges_at[c, 1], edges_at[c + 1, 0]):
+                if _push_out(pose, r, edges[n, 0], edges[n, 1], radius + edges[n, 2],
+                             TOLERANCE, touching, depth, contact_angle, shift):
                     moved = True
+            if shift[r] > SHIFT_LIMIT:
+                listed = -1
         if not moved:
             break

@@ -1,5 +1,10 @@
 """A uniform grid over the arena listing, per cell, the obstacles a robot there can touch
-or see, so that each robot tests a handful of edges instead of all of them."""
+or see, so that each robot tests a handful of edges instead of all of them.
+
+The kernels read the lists as `cell_edges` lays them out: each cell's edges copied one
+after another, so a robot reads its cell's in one run of memory. Among thousands of
+robots spread over a large arena, following ids into the obstacle arrays costs a cache
+miss an edge; the copies cost a few more megabytes."""
 
 from __future__ import annotations
 
@@ -71,3 +76,25 @@ def build_grid(arena: Arena, reach: float) -> ObstacleGrid:
     seg_start, seg_ids = compress(seg_lists)
     disc_start, disc_ids = compress(disc_lists)
     return ObstacleGrid(CELL, nx, ny, seg_start, seg_ids, disc_start, disc_ids)
+
+
+def cell_edges(grid: ObstacleGrid, segments: np.ndarray,
+               discs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The grid's lists with the obstacles copied in, as the kernels read them: `edges`
+    (rows, 4), for each cell its segments (ax, ay, bx, by) in list order, then its discs
+    (x, y, radius, 0); `edges_at` (cells + 1, 2), the first row of cell c's segments and
+    of its discs (its discs end where cell c + 1's segments begin)."""
+    cells = grid.nx * grid.ny
+    seg_counts, disc_counts = np.diff(grid.seg_start), np.diff(grid.disc_start)
+    first = np.zeros(cells + 1, dtype=np.int64)
+    first[1:] = np.cumsum(seg_counts + disc_counts)
+    edges_at = np.stack([first, first + np.append(seg_counts, 0)], axis=1)
+    edges = np.zeros((int(first[-1]), 4))
+    cell_of_seg = np.repeat(np.arange(cells), seg_counts)
+    seg_rows = first[cell_of_seg] + np.arange(len(grid.seg_ids)) - grid.seg_start[cell_of_seg]
+    edges[seg_rows] = segments[grid.seg_ids]
+    cell_of_disc = np.repeat(np.arange(cells), disc_counts)
+    disc_rows = (edges_at[cell_of_disc, 1] + np.arange(len(grid.disc_ids))
+                 - grid.disc_start[cell_of_disc])
+    edges[disc_rows, :3] = discs[grid.disc_ids]
+    return np.ascontiguousarray(edges), np.ascontiguousarray(edges_at)

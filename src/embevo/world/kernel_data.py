@@ -13,18 +13,16 @@ import numpy as np
 class Geometry(NamedTuple):
     """The static arena and the grids that find what is near a point.
 
-    Obstacle grid: cell c of side `cell` lists segments `seg_ids[seg_start[c]:seg_start[c+1]]`
-    and discs alike. Clearance field: `clearance[c]` bounds from below the distance from
-    any point of fine cell c to any edge. Robot grid: cells of side `robot_cell`, wide
+    Obstacle grid: cell c of side `cell` holds in `edges` rows `edges_at[c, 0]` up to
+    `edges_at[c, 1]` the segments (ax, ay, bx, by) and from there up to `edges_at[c + 1, 0]`
+    the discs (x, y, radius, 0) a robot in it may touch or see (`grid.cell_edges`).
+    Clearance field: `clearance[c]` bounds from below the distance from any point of fine
+    cell c to any edge. Robot grid: cells of side `robot_cell`, wide
     enough that robots that can see or touch each other are in neighbouring cells.
     """
 
-    segments: np.ndarray
-    discs: np.ndarray
-    seg_start: np.ndarray
-    seg_ids: np.ndarray
-    disc_start: np.ndarray
-    disc_ids: np.ndarray
+    edges: np.ndarray
+    edges_at: np.ndarray
     cell: float
     nx: int
     ny: int
@@ -133,7 +131,9 @@ class Scratch(NamedTuple):
     change between calls), so that a robot reading the same code again, as robots mostly
     do, needs no read of its 64 kB table, which thousands of robots' tables make a cache
     miss; and where each robot last read the clearance field, with the bound read
-    (`clear_x`, `clear_y`, `clear_bound`, -inf until read: `clearance.arena_may_be_near`)."""
+    (`clear_x`, `clear_y`, `clear_bound`, -inf until read: `clearance.arena_may_be_near`);
+    and the contacts' candidate pairs with how far each robot has been pushed in the step
+    (`pairs`, `shift`: `contacts.resolve_contacts`)."""
 
     head: np.ndarray
     next: np.ndarray
@@ -159,6 +159,13 @@ class Scratch(NamedTuple):
     clear_x: np.ndarray
     clear_y: np.ndarray
     clear_bound: np.ndarray
+    pairs: np.ndarray
+    shift: np.ndarray
+
+
+PAIRS_PER_ROBOT = 4
+"""Candidate pairs of contacts kept per robot (`contacts.resolve_contacts`); beyond, its
+later passes find pairs through the robot grid."""
 
 
 def new_scratch(arenas: int, robots: int, geometry: Geometry, senses: Senses) -> Scratch:
@@ -175,7 +182,8 @@ def new_scratch(arenas: int, robots: int, geometry: Geometry, senses: Senses) ->
         np.zeros(shape, dtype=np.bool_), np.zeros((arenas, robots, 2)), np.zeros(shape),
         np.zeros(shape), np.full(shape, np.nan), np.full(shape, -1, dtype=np.int64),
         np.zeros(shape, dtype=np.int64), np.zeros(shape), np.zeros(shape),
-        np.full(shape, -np.inf))
+        np.full(shape, -np.inf), np.zeros((arenas, PAIRS_PER_ROBOT * robots + 16, 2),
+                                          dtype=np.int64), np.zeros(shape))
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
@@ -188,7 +196,7 @@ def scratch_row(scratch: Scratch, b: int) -> Scratch:
                    scratch.driving[b], scratch.before[b], scratch.cos_h[b],
                    scratch.sin_h[b], scratch.facing[b], scratch.table_code[b],
                    scratch.table_command[b], scratch.clear_x[b], scratch.clear_y[b],
-                   scratch.clear_bound[b])
+                   scratch.clear_bound[b], scratch.pairs[b], scratch.shift[b])
 
 
 def kernel():

@@ -97,20 +97,17 @@ def sensor_code(pose: np.ndarray, r: int, radius: float, geometry: Geometry, sen
         _aim(cos_h, sin_h, senses.offsets, dirs_x, dirs_y, free)
     if arena_near:
         reach2 = reach * reach * (1.0 + SQUARED_SLACK)
-        segments, seg_start, seg_ids = geometry.segments, geometry.seg_start, geometry.seg_ids
-        discs, disc_start, disc_ids = geometry.discs, geometry.disc_start, geometry.disc_ids
+        edges, edges_at = geometry.edges, geometry.edges_at
         c = cell_of(x, y, geometry.cell, geometry.nx, geometry.ny)
-        for n in range(seg_start[c], seg_start[c + 1]):
-            s = seg_ids[n]
-            ax, ay, bx, by = segments[s, 0], segments[s, 1], segments[s, 2], segments[s, 3]
+        for n in range(edges_at[c, 0], edges_at[c, 1]):
+            ax, ay, bx, by = edges[n, 0], edges[n, 1], edges[n, 2], edges[n, 3]
             if segment_distance2(x, y, ax, ay, bx, by) > reach2:
                 continue
             for k in range(free.shape[0]):
                 echo = ray_segment(x, y, dirs_x[k], dirs_y[k], ax, ay, bx, by)
                 free[k] = echo if echo < free[k] else free[k]
-        for n in range(disc_start[c], disc_start[c + 1]):
-            d = disc_ids[n]
-            _echo_disc(x, y, discs[d, 0], discs[d, 1], discs[d, 2], reach, dirs_x, dirs_y, free)
+        for n in range(edges_at[c, 1], edges_at[c + 1, 0]):
+            _echo_disc(x, y, edges[n, 0], edges[n, 1], edges[n, 2], reach, dirs_x, dirs_y, free)
     for i in range(robots_near):
         q = near[i]
         _echo_disc(x, y, pose[q, 0], pose[q, 1], radius, reach, dirs_x, dirs_y, free)
