@@ -47,7 +47,7 @@ def test_lanes_meeting_at_a_gate_see_what_each_wrote_before(lanes):
         t.join()
     assert wrong == [0] * lanes
     assert counts.tolist() == [20_000] * lanes
-    assert gate.tolist() == [0, 40_000]
+    assert gate[:2].tolist() == [0, 40_000]
 
 
 def test_lanes_cover_the_robots_once_in_order():

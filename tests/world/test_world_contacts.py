@@ -10,6 +10,7 @@ from embevo.ramnet import CODE_COUNT
 from embevo.world import BatchWorld, load_arena
 from embevo.world.contacts import resolve_contacts
 from embevo.world.kernel_data import scratch_row
+from embevo.world.lanes import new_gates
 from embevo.world.recording import Recording
 from embevo.world.season import COLLISIONS, DRIVE_LEFT, SECTOR, TURN_LEFT
 from tests.kits.world import EXP1, advance, open_arena, world_with
@@ -116,8 +117,8 @@ def test_a_robot_wedged_between_two_walls_spins_free_instead_of_bouncing():
 
 
 @numba.njit(cache=True)
-def _resolve(pose, radius, geometry, scratch):
-    resolve_contacts(pose, radius, geometry, scratch_row(scratch, 0))
+def _resolve(pose, radius, geometry, scratch, gate):
+    resolve_contacts(pose, radius, geometry, scratch_row(scratch, 0), 0, 1, gate)
 
 
 def crowd(rng, robots, spacing, jitter):
@@ -149,7 +150,7 @@ def test_contacts_push_as_every_pair_does_in_four_passes(spacing, jitter, wall, 
         if capacity is not None:
             scratch = scratch._replace(pairs=np.zeros((1, capacity, 2), dtype=np.int64))
         mine = poses.copy()
-        _resolve(mine, radius, world._geometry, scratch)
+        _resolve(mine, radius, world._geometry, scratch, new_gates(1)[0])
         theirs = poses.copy()
         touching, angle = np.zeros(robots, dtype=np.bool_), np.zeros(robots)
         reference_contacts(theirs, radius, arena.segments, arena.discs, touching, angle)

@@ -26,6 +26,7 @@ from embevo._numba_cache import season_compiled
 from embevo.world.contacts import resolve_contacts, sector_of
 from embevo.world.exploration import end_of_step
 from embevo.world.kernel_data import Drive, Geometry, Observer, Population, Scratch
+from embevo.world.lanes import new_gates
 from embevo.world.motion import integrate_facing, wheel_speeds
 from embevo.world.rescue import rescue_plan
 
@@ -40,7 +41,7 @@ def late_pieces(population: Population, geometry: Geometry, drive: Drive,
     f64, i64 = types.float64, types.int64
     return [
         (resolve_contacts, (typeof(population.pose[0]), typeof(drive.radius),
-                            typeof(geometry), typeof(row))),
+                            typeof(geometry), typeof(row), i64, i64, typeof(new_gates(1)[0]))),
         (end_of_step, (typeof(observer), i64, i64, i64)),
         (wheel_speeds, (typeof(row.command[0]), f64, f64)),
         (integrate_facing, (f64,) * 9),

@@ -10,6 +10,7 @@ import numpy as np
 from embevo.world.clearance import arena_may_be_near
 from embevo.world.geometry import cell_of, closest_on_segment, farther_than
 from embevo.world.kernel_data import Geometry, Scratch, kernel_part
+from embevo.world.lanes import contact_words, lane_robots, meet
 from embevo.world.neighbours import clear_robots, file_robots, neighbours
 
 SECTORS = 12
@@ -59,7 +60,7 @@ SHIFT_LIMIT = 0.5 * MARGIN - 1e-9
 (half the margin, less far more than any rounding of the pushes' lengths)."""
 
 
-@numba.njit(cache=True, error_model="numpy", inline="always")
+@kernel_part(_nrt=False)
 def _push_pair(pose, r, q, radius, touching, depth, contact_angle,
                shift) -> tuple[bool, bool]:
     """Push robots r and q apart if they overlap, noting the contact: (whether they are
@@ -91,7 +92,7 @@ def _push_pair(pose, r, q, radius, touching, depth, contact_angle,
     return True, moved
 
 
-@numba.njit(cache=True, error_model="numpy", inline="always")
+@kernel_part(_nrt=False)
 def _scan_pairs(pose, radius, geometry, scratch, first, after, listed) -> tuple[bool, int]:
     """The pairs (r, q > r) of filed robots in neighbouring cells pushed apart in order,
     from robot `first`'s pairs with q above `after` on: (whether a robot moved, how many
@@ -141,8 +142,42 @@ def _listed_pairs(pose, radius, geometry, scratch, listed) -> tuple[bool, int]:
 
 
 @kernel_part(_nrt=False)
-def resolve_contacts(pose: np.ndarray, radius: float, geometry: Geometry,
-                     scratch: Scratch) -> None:
+def _push_out_of_arena(pose, radius, geometry, scratch, lo, hi) -> int:
+    """Robots lo up to hi pushed out of the walls and obstacles, in order: MOVED if one
+    moved, BEYOND if one has now been pushed farther than SHIFT_LIMIT in the step."""
+    touching, depth, contact_angle, shift = scratch.touching, scratch.depth, \
+        scratch.contact_angle, scratch.shift
+    edges, edges_at = geometry.edges, geometry.edges_at
+    cell, nx, ny = geometry.cell, geometry.nx, geometry.ny
+    said = 0
+    for r in range(lo, hi):
+        if not arena_may_be_near(pose[r, 0], pose[r, 1], radius + TOLERANCE, r, geometry,
+                                 scratch):
+            continue
+        c = cell_of(pose[r, 0], pose[r, 1], cell, nx, ny)
+        for n in range(edges_at[c, 0], edges_at[c, 1]):
+            px, py = closest_on_segment(pose[r, 0], pose[r, 1], edges[n, 0], edges[n, 1],
+                                        edges[n, 2], edges[n, 3])
+            if _push_out(pose, r, px, py, radius, TOLERANCE, touching, depth, contact_angle,
+                         shift):
+                said |= MOVED
+        for n in range(edges_at[c, 1], edges_at[c + 1, 0]):
+            if _push_out(pose, r, edges[n, 0], edges[n, 1], radius + edges[n, 2], TOLERANCE,
+                         touching, depth, contact_angle, shift):
+                said |= MOVED
+        if shift[r] > SHIFT_LIMIT:
+            said |= BEYOND
+    return said
+
+
+MOVED, BEYOND = 1, 2
+"""What a part of a pass tells the others (`resolve_contacts`): it moved a robot; it
+pushed one farther than SHIFT_LIMIT in the step."""
+
+
+@kernel_part(_nrt=False)
+def resolve_contacts(pose: np.ndarray, radius: float, geometry: Geometry, scratch: Scratch,
+                     lane: int, lanes: int, gate: np.ndarray) -> None:
     """Push every robot of one arena out of walls, obstacles and each other, in place.
 
     `scratch.touching[r]` becomes True when robot r touches anything, and
@@ -161,40 +196,47 @@ def resolve_contacts(pose: np.ndarray, radius: float, geometry: Geometry,
     pushed farther than SHIFT_LIMIT in the step (every pair not listed is then still
     apart: it was more than MARGIN apart, and each of its robots has moved less than half
     that). The pushes are those of finding every pair through the grid in every pass.
+
+    In lanes (`world.lanes`: robots `lo` up to `hi` of `lane` of `lanes`, meeting at
+    `gate`), each lane readies and pushes out of the arena its own robots, and the first
+    alone pushes the pairs; between the two they meet, and tell each other at the gate
+    whether they moved a robot. A robot's push out of the arena depends on it alone, so
+    the pushes are those of one lane.
     """
     robots = pose.shape[0]
-    depth, touching, contact_angle, shift = scratch.depth, scratch.touching, \
-        scratch.contact_angle, scratch.shift
-    for r in range(robots):
+    lo, hi = lane_robots(robots, lane, lanes)
+    lead, together = lane == 0, lanes > 1
+    depth, touching, shift = scratch.depth, scratch.touching, scratch.shift
+    for r in range(lo, hi):
         touching[r] = False
         depth[r] = -math.inf
         shift[r] = 0.0
-    edges, edges_at = geometry.edges, geometry.edges_at
-    cell, nx, ny = geometry.cell, geometry.nx, geometry.ny
+    if together:
+        meet(gate, lanes)
     listed = 0
     for p in range(PASSES):
-        file_robots(pose, geometry, scratch)
-        if p == 0 or listed < 0:
-            moved, listed = _scan_pairs(pose, radius, geometry, scratch, 0, -1, listed)
-        else:
-            moved, listed = _listed_pairs(pose, radius, geometry, scratch, listed)
-        clear_robots(robots, scratch)
-        for r in range(robots):
-            if not arena_may_be_near(pose[r, 0], pose[r, 1], radius + TOLERANCE, r, geometry,
-                                     scratch):
-                continue
-            c = cell_of(pose[r, 0], pose[r, 1], cell, nx, ny)
-            for n in range(edges_at[c, 0], edges_at[c, 1]):
-                px, py = closest_on_segment(pose[r, 0], pose[r, 1], edges[n, 0], edges[n, 1],
-                                            edges[n, 2], edges[n, 3])
-                if _push_out(pose, r, px, py, radius, TOLERANCE, touching, depth,
-                             contact_angle, shift):
-                    moved = True
-            for n in range(edges_at[c, 1], edges_at[c + 1, 0]):
-                if _push_out(pose, r, edges[n, 0], edges[n, 1], radius + edges[n, 2],
-                             TOLERANCE, touching, depth, contact_angle, shift):
-                    moved = True
-            if shift[r] > SHIFT_LIMIT:
-                listed = -1
-        if not moved:
+        words = contact_words(p, lanes)
+        pairs_said = 0
+        if lead:
+            file_robots(pose, geometry, scratch)
+            if p == 0 or listed < 0:
+                moved, listed = _scan_pairs(pose, radius, geometry, scratch, 0, -1, listed)
+            else:
+                moved, listed = _listed_pairs(pose, radius, geometry, scratch, listed)
+            clear_robots(robots, scratch)
+            pairs_said = (MOVED if moved else 0) | (BEYOND if listed < 0 else 0)
+        if together:
+            if lead:
+                gate[words + lanes] = pairs_said
+            meet(gate, lanes)
+        arena_said = _push_out_of_arena(pose, radius, geometry, scratch, lo, hi)
+        said = pairs_said | arena_said
+        if together:
+            gate[words + lane] = arena_said
+            meet(gate, lanes)
+            for k in range(lanes + 1):
+                said |= gate[words + k]
+        if said & BEYOND:
+            listed = -1
+        if not said & MOVED:
             break

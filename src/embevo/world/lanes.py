@@ -3,12 +3,13 @@
 An arena of thousands of robots is more work a control period than a thread does in
 real time. Its robots are cut into lanes, runs of consecutive robots, one a thread. Each
 lane steps its robots through the parts of a control period in which a robot writes
-only its own state: sensing and choosing a command, moving, being scored and watched.
-The first lane alone does what every robot shares: filing the robots into the robot grid,
-the contacts (pairs are pushed apart in the order of all pairs), the observer's count of
-the window, the records and the clock. Lanes meet at a gate between the parts. A robot's
-arithmetic is the same in any lane, and the shared parts run in the same order, so the
-records are those of one thread.
+only its own state: sensing and choosing a command, moving, being pushed out of the
+arena's walls and obstacles, being scored and watched. The first lane alone does what
+robots share: filing the robots into the robot grid, pushing pairs of robots apart (in
+the order of all pairs, `world.contacts`), the observer's count of the window, the
+records and the clock. Lanes meet at a gate between the parts, and the contacts' passes
+tell each other there whether they moved a robot. A robot's arithmetic is the same in any
+lane, and the shared parts run in the same order, so the records are those of one thread.
 
 Lanes pay only where an arena is large: a meeting costs about a microsecond, and six
 robots step in about a microsecond. `lanes_for` decides.
@@ -31,7 +32,9 @@ SPINS = 1000
 """Times a lane looks at the gate before it lets another thread have the core: on a busy
 machine the lane it waits for may be waiting for a core."""
 GATE_FIELDS = 2
-"""A gate is (lanes arrived, meetings so far): int64[2], zeros to begin."""
+"""A gate begins with (lanes arrived, meetings so far), zeros to begin; then, for the
+contacts, two rows (by a pass's parity, so that a pass's words are never written while a
+lane may still read the last pass's) of one word per lane and one for the pairs."""
 
 
 @intrinsic
@@ -101,9 +104,16 @@ def lanes_for(arenas: int, robots: int, threads: int) -> int:
     return max(1, min(threads // arenas, robots // LANE_ROBOTS))
 
 
-def new_gates(arenas: int) -> np.ndarray:
-    """One gate per arena."""
-    return np.zeros((arenas, GATE_FIELDS), dtype=np.int64)
+def new_gates(arenas: int, lanes: int = 1) -> np.ndarray:
+    """One gate per arena, for `lanes` lanes."""
+    return np.zeros((arenas, GATE_FIELDS + 2 * (lanes + 1)), dtype=np.int64)
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def contact_words(p: int, lanes: int) -> int:
+    """Where in a gate the words of the contacts' pass p begin: lane k's at this plus k,
+    the pairs' at this plus `lanes`."""
+    return GATE_FIELDS + (p % 2) * (lanes + 1)
 
 
 def lane_scratch(scratch: Scratch) -> Scratch:

@@ -145,12 +145,7 @@ def _arena_season(b: int, steps: int, lane: int, lanes: int, gate: np.ndarray,
              sin_h[r]) = integrate_facing(arena_pose[r, 0], arena_pose[r, 1], arena_pose[r, 2],
                                           cos_h[r], sin_h[r], left[r], right[r], wheel_base,
                                           dt)
-        if together:
-            meet(gate, lanes)
-        if lead:
-            resolve_contacts(arena_pose, radius, geometry, work)
-        if together:
-            meet(gate, lanes)
+        resolve_contacts(arena_pose, radius, geometry, work, lane, lanes, gate)
         for r in range(lo, hi):
             st = status[b, r]
             moved = math.hypot(arena_pose[r, 0] - before[r, 0], arena_pose[r, 1] - before[r, 1])
@@ -242,7 +237,7 @@ def _run_in_lanes(steps: int, lanes: int, rest: tuple, scratch: Scratch,
                   observer: Observer) -> None:
     """Every arena stepped in `lanes` lanes, each lane on a thread of its own."""
     arenas = rest[0].pose.shape[0]
-    gates = new_gates(arenas)
+    gates = new_gates(arenas, lanes)
     works = [scratch] + [lane_scratch(scratch) for _ in range(lanes - 1)]
 
     def lane_of(task: tuple[int, int]) -> None:
