@@ -194,8 +194,10 @@ def resolve_contacts(pose: np.ndarray, radius: float, geometry: Geometry, scratc
     The first pass finds pairs through the robot grid and lists those within MARGIN of
     touching; the later passes push the listed pairs only, as long as no robot has been
     pushed farther than SHIFT_LIMIT in the step (every pair not listed is then still
-    apart: it was more than MARGIN apart, and each of its robots has moved less than half
-    that). The pushes are those of finding every pair through the grid in every pass.
+    apart: it was more than MARGIN from touching, or in cells apart, farther than a robot
+    grid cell, which is wider than touching by more than the sensors' range; and each of
+    its robots has moved less than half the margin since). The pushes are those of finding
+    every pair through the grid in every pass.
 
     In lanes (`world.lanes`: robots `lo` up to `hi` of `lane` of `lanes`, meeting at
     `gate`), each lane readies and pushes out of the arena its own robots, and the first
