@@ -141,10 +141,16 @@ def _listed_pairs(pose, radius, geometry, scratch, listed) -> tuple[bool, int]:
     return moved, listed
 
 
+MOVED, DROPPED = 1, 2
+"""What a part of a pass tells the others (`resolve_contacts`): it moved a robot; the
+candidate pairs stand no more (a robot pushed farther than SHIFT_LIMIT in the step, or
+more candidates than room)."""
+
+
 @kernel_part(_nrt=False)
 def _push_out_of_arena(pose, radius, geometry, scratch, lo, hi) -> int:
     """Robots lo up to hi pushed out of the walls and obstacles, in order: MOVED if one
-    moved, BEYOND if one has now been pushed farther than SHIFT_LIMIT in the step."""
+    moved, DROPPED if one has now been pushed farther than SHIFT_LIMIT in the step."""
     touching, depth, contact_angle, shift = scratch.touching, scratch.depth, \
         scratch.contact_angle, scratch.shift
     edges, edges_at = geometry.edges, geometry.edges_at
@@ -166,13 +172,8 @@ def _push_out_of_arena(pose, radius, geometry, scratch, lo, hi) -> int:
                          touching, depth, contact_angle, shift):
                 said |= MOVED
         if shift[r] > SHIFT_LIMIT:
-            said |= BEYOND
+            said |= DROPPED
     return said
-
-
-MOVED, BEYOND = 1, 2
-"""What a part of a pass tells the others (`resolve_contacts`): it moved a robot; it
-pushed one farther than SHIFT_LIMIT in the step."""
 
 
 @kernel_part(_nrt=False)
@@ -199,9 +200,9 @@ def resolve_contacts(pose: np.ndarray, radius: float, geometry: Geometry, scratc
     its robots has moved less than half the margin since). The pushes are those of finding
     every pair through the grid in every pass.
 
-    In lanes (`world.lanes`: robots `lo` up to `hi` of `lane` of `lanes`, meeting at
-    `gate`), each lane readies and pushes out of the arena its own robots, and the first
-    alone pushes the pairs; between the two they meet, and tell each other at the gate
+    In lanes (`world.lanes`: this is lane `lane` of `lanes`, meeting at `gate`), each
+    lane readies and pushes out of the arena its own robots, and the first alone pushes
+    the pairs; between the two they meet, and tell each other at the gate
     whether they moved a robot. A robot's push out of the arena depends on it alone, so
     the pushes are those of one lane.
     """
@@ -226,7 +227,7 @@ def resolve_contacts(pose: np.ndarray, radius: float, geometry: Geometry, scratc
             else:
                 moved, listed = _listed_pairs(pose, radius, geometry, scratch, listed)
             clear_robots(robots, scratch)
-            pairs_said = (MOVED if moved else 0) | (BEYOND if listed < 0 else 0)
+            pairs_said = (MOVED if moved else 0) | (DROPPED if listed < 0 else 0)
         if together:
             if lead:
                 gate[words + lanes] = pairs_said
@@ -238,7 +239,7 @@ def resolve_contacts(pose: np.ndarray, radius: float, geometry: Geometry, scratc
             meet(gate, lanes)
             for k in range(lanes + 1):
                 said |= gate[words + k]
-        if said & BEYOND:
+        if said & DROPPED:
             listed = -1
         if not said & MOVED:
             break
