@@ -1,4 +1,5 @@
 import math
+from concurrent.futures import ThreadPoolExecutor
 
 import numba
 import numpy as np
@@ -10,7 +11,7 @@ from embevo.ramnet import CODE_COUNT
 from embevo.world import BatchWorld, load_arena
 from embevo.world.contacts import resolve_contacts
 from embevo.world.kernel_data import scratch_row
-from embevo.world.lanes import new_gates
+from embevo.world.lanes import lane_scratch, new_gates
 from embevo.world.recording import Recording
 from embevo.world.season import COLLISIONS, DRIVE_LEFT, SECTOR, TURN_LEFT
 from tests.kits.world import EXP1, advance, open_arena, world_with
@@ -116,9 +117,18 @@ def test_a_robot_wedged_between_two_walls_spins_free_instead_of_bouncing():
     assert abs(world.pose[0, 0, 1] - 1.5) > 0.05
 
 
-@numba.njit(cache=True)
-def _resolve(pose, radius, geometry, scratch, gate):
-    resolve_contacts(pose, radius, geometry, scratch_row(scratch, 0), 0, 1, gate)
+@numba.njit(cache=True, nogil=True)
+def _resolve_lane(pose, radius, geometry, scratch, lane, lanes, gate):
+    resolve_contacts(pose, radius, geometry, scratch_row(scratch, 0), lane, lanes, gate)
+
+
+def _resolve(pose, radius, geometry, scratch, lanes):
+    """The contacts of one arena resolved in `lanes` lanes, each on a thread of its own."""
+    gate = new_gates(1, lanes)[0]
+    works = [scratch] + [lane_scratch(scratch) for _ in range(lanes - 1)]
+    with ThreadPoolExecutor(lanes) as threads:
+        list(threads.map(lambda lane: _resolve_lane(pose, radius, geometry, works[lane], lane,
+                                                    lanes, gate), range(lanes)))
 
 
 def crowd(rng, robots, spacing, jitter):
@@ -133,13 +143,16 @@ def crowd(rng, robots, spacing, jitter):
 @pytest.mark.parametrize(("spacing", "jitter", "wall"), [
     (0.2, 0.001, 0.899), (0.2, 0.0025, 0.899), (0.2, 0.015, 0.899), (0.2, 0.001, 0.905)])
 @pytest.mark.parametrize("capacity", [None, 3])
-def test_contacts_push_as_every_pair_does_in_four_passes(spacing, jitter, wall, capacity):
+@pytest.mark.parametrize("lanes", [1, 2, 3])
+def test_contacts_push_as_every_pair_does_in_four_passes(spacing, jitter, wall, capacity,
+                                                         lanes):
     """Crowds pressed together by up to a few millimetres (later passes push the pairs
     listed in the first: what pushes there are less than half the margin) or centimetres
     (pushes farther than that: the later passes find pairs through the grid, from the
-    pair where the limit was crossed on), with room for the candidates or for three only:
-    positions, contacts and their directions are those of pushing every pair, then every
-    robot out of every edge, four times (tests/world/reference_world.py)."""
+    pair where the limit was crossed on), with room for the candidates or for three only,
+    in one lane or in lanes that find the first pass's candidates: positions, contacts and
+    their directions are those of pushing every pair, then every robot out of every edge,
+    four times (tests/world/reference_world.py)."""
     rng = np.random.default_rng(11)
     arena = open_arena(4.0, cylinders=[((3.05, 2.0), 0.15)], walls=[((0.5, wall), (3.5, wall))])
     radius = 0.1
@@ -150,7 +163,7 @@ def test_contacts_push_as_every_pair_does_in_four_passes(spacing, jitter, wall, 
         if capacity is not None:
             scratch = scratch._replace(pairs=np.zeros((1, capacity, 2), dtype=np.int64))
         mine = poses.copy()
-        _resolve(mine, radius, world._geometry, scratch, new_gates(1)[0])
+        _resolve(mine, radius, world._geometry, scratch, lanes)
         theirs = poses.copy()
         touching, angle = np.zeros(robots, dtype=np.bool_), np.zeros(robots)
         reference_contacts(theirs, radius, arena.segments, arena.discs, touching, angle)

@@ -10,8 +10,9 @@ import numpy as np
 from embevo.world.clearance import arena_may_be_near
 from embevo.world.geometry import cell_of, closest_on_segment, farther_than
 from embevo.world.kernel_data import Geometry, Scratch, kernel_part
-from embevo.world.lanes import contact_words, lane_robots, meet
+from embevo.world.lanes import candidate_words, contact_words, lane_robots, meet
 from embevo.world.neighbours import clear_robots, file_robots, neighbours
+from embevo.world.prefetch import AHEAD, prefetch_neighbours
 
 SECTORS = 12
 SECTOR_WIDTH = 2 * math.pi / SECTORS
@@ -121,12 +122,13 @@ def _scan_pairs(pose, radius, geometry, scratch, first, after, listed) -> tuple[
     return moved, listed
 
 
-@numba.njit(cache=True, error_model="numpy", inline="always")
-def _listed_pairs(pose, radius, geometry, scratch, listed) -> tuple[bool, int]:
+@kernel_part(_nrt=False)
+def _listed_pairs(pose, radius, geometry, scratch, listed, filed) -> tuple[bool, int]:
     """The `listed` candidate pairs pushed apart in order, as `_scan_pairs` pushes every
     pair: while no robot has been pushed farther than SHIFT_LIMIT in the step, a pair not
-    listed is farther apart than touching. Once one is, the pairs after are scanned, and
-    the candidates stand no more: (whether a robot moved, the candidates or -1)."""
+    listed is farther apart than touching. Once one is, the pairs after are scanned (the
+    robots filed for it unless `filed` already), and the candidates stand no more:
+    (whether a robot moved, the candidates or -1)."""
     pairs, shift = scratch.pairs, scratch.shift
     touching, depth, contact_angle = scratch.touching, scratch.depth, scratch.contact_angle
     moved = False
@@ -136,8 +138,87 @@ def _listed_pairs(pose, radius, geometry, scratch, listed) -> tuple[bool, int]:
         if pushed:
             moved = True
             if shift[r] > SHIFT_LIMIT or shift[q] > SHIFT_LIMIT:
+                if not filed:
+                    file_robots(pose, geometry, scratch)
                 _scan_pairs(pose, radius, geometry, scratch, r, q, -1)
+                if not filed:
+                    clear_robots(pose.shape[0], scratch)
                 return True, -1
+    return moved, listed
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _candidate_rows(rows: int, robots: int, lane: int, lanes: int) -> tuple[int, int]:
+    """The rows of the candidates' list (of `rows`) that lane `lane` of `lanes` fills, in
+    proportion to its robots."""
+    lo, hi = lane_robots(robots, lane, lanes)
+    return rows * lo // robots, rows * hi // robots
+
+
+@kernel_part(_nrt=False)
+def _find_candidates(pose, radius, geometry, scratch, lane, lanes) -> int:
+    """The candidate pairs (r, q > r) of lane `lane`'s robots r with the filed robots in
+    neighbouring cells: those within MARGIN of touching, as `_push_pair` tells them, in the
+    order of all pairs, into the lane's rows of `scratch.pairs` (`_candidate_rows`). How
+    many, or -1 if more than its rows hold."""
+    near, pairs = scratch.near, scratch.pairs
+    lo, hi = lane_robots(pose.shape[0], lane, lanes)
+    start, end = _candidate_rows(pairs.shape[0], pose.shape[0], lane, lanes)
+    row = start
+    for r in range(lo, hi):
+        if r + AHEAD < hi:
+            prefetch_neighbours(r + AHEAD, geometry, scratch)
+        for i in range(neighbours(r, True, geometry, scratch)):
+            q = near[i]
+            if farther_than(pose[q, 0] - pose[r, 0], pose[q, 1] - pose[r, 1],
+                            2 * radius + TOLERANCE + MARGIN):
+                continue
+            if row == end:
+                return -1
+            pairs[row, 0], pairs[row, 1] = r, q
+            row += 1
+    return row - start
+
+
+@kernel_part(_nrt=False)
+def _gather_candidates(scratch, robots, lanes, counts) -> int:
+    """The lanes' candidates (`counts[k]` in lane k's rows) moved into one list in lane
+    order, which is the order of all pairs: how many, or -1 if a lane had more than room."""
+    pairs = scratch.pairs
+    listed = 0
+    for k in range(lanes):
+        if counts[k] < 0:
+            return -1
+        start, _ = _candidate_rows(pairs.shape[0], robots, k, lanes)
+        for i in range(start, start + counts[k]):
+            pairs[listed, 0], pairs[listed, 1] = pairs[i, 0], pairs[i, 1]
+            listed += 1
+    return listed
+
+
+@kernel_part(_nrt=False)
+def _first_pass_pairs(pose, radius, geometry, scratch, lane, lanes, gate) -> tuple[bool, int]:
+    """The first pass's pairs in lanes: the first lane files the robots, each lane finds
+    its robots' candidates, and the first pushes them (as `_listed_pairs`; through the grid
+    as `_scan_pairs` if a lane's candidates outgrew its rows). The candidates are found
+    before any pair is pushed: a pair farther than MARGIN from touching then is still
+    apart while no robot has been pushed farther than SHIFT_LIMIT, as in the later passes.
+    For the first lane: (whether a robot moved, the candidates or -1)."""
+    lead = lane == 0
+    if lead:
+        file_robots(pose, geometry, scratch)
+    meet(gate, lanes)
+    counts = gate[candidate_words(lanes):candidate_words(lanes) + lanes]
+    counts[lane] = _find_candidates(pose, radius, geometry, scratch, lane, lanes)
+    meet(gate, lanes)
+    if not lead:
+        return False, 0
+    listed = _gather_candidates(scratch, pose.shape[0], lanes, counts)
+    if listed < 0:
+        moved, listed = _scan_pairs(pose, radius, geometry, scratch, 0, -1, -1)
+    else:
+        moved, listed = _listed_pairs(pose, radius, geometry, scratch, listed, True)
+    clear_robots(pose.shape[0], scratch)
     return moved, listed
 
 
@@ -201,10 +282,13 @@ def resolve_contacts(pose: np.ndarray, radius: float, geometry: Geometry, scratc
     every pair through the grid in every pass.
 
     In lanes (`world.lanes`: this is lane `lane` of `lanes`, meeting at `gate`), each
-    lane readies and pushes out of the arena its own robots, and the first alone pushes
-    the pairs; between the two they meet, and tell each other at the gate
-    whether they moved a robot. A robot's push out of the arena depends on it alone, so
-    the pushes are those of one lane.
+    lane readies and pushes out of the arena its own robots, and finds its robots'
+    candidates for the first pass (`_first_pass_pairs`); the first alone pushes the
+    pairs. Between the parts they meet, and tell each other at the gate whether they
+    moved a robot. A robot's push out of the arena depends on it alone, and the
+    candidates are the pairs near enough to touch in the order of all pairs, so the
+    pushes are those of one lane. Only a pass that finds pairs through the grid files the
+    robots in it.
     """
     robots = pose.shape[0]
     lo, hi = lane_robots(robots, lane, lanes)
@@ -219,14 +303,18 @@ def resolve_contacts(pose: np.ndarray, radius: float, geometry: Geometry, scratc
     listed = 0
     for p in range(PASSES):
         words = contact_words(p, lanes)
+        moved = False
+        if p == 0 and together:
+            moved, listed = _first_pass_pairs(pose, radius, geometry, scratch, lane, lanes,
+                                              gate)
+        elif lead and (p == 0 or listed < 0):
+            file_robots(pose, geometry, scratch)
+            moved, listed = _scan_pairs(pose, radius, geometry, scratch, 0, -1, listed)
+            clear_robots(robots, scratch)
+        elif lead:
+            moved, listed = _listed_pairs(pose, radius, geometry, scratch, listed, False)
         pairs_said = 0
         if lead:
-            file_robots(pose, geometry, scratch)
-            if p == 0 or listed < 0:
-                moved, listed = _scan_pairs(pose, radius, geometry, scratch, 0, -1, listed)
-            else:
-                moved, listed = _listed_pairs(pose, radius, geometry, scratch, listed)
-            clear_robots(robots, scratch)
             pairs_said = (MOVED if moved else 0) | (DROPPED if listed < 0 else 0)
         if together:
             if lead:

@@ -3,13 +3,14 @@
 An arena of thousands of robots is more work a control period than a thread does in
 real time. Its robots are cut into lanes, runs of consecutive robots, one a thread. Each
 lane steps its robots through the parts of a control period in which a robot writes
-only its own state: sensing and choosing a command, moving, being pushed out of the
-arena's walls and obstacles, being scored and watched. The first lane alone does what
-robots share: filing the robots into the robot grid, pushing pairs of robots apart (in
-the order of all pairs, `world.contacts`), the observer's count of the window, the
-records and the clock. Lanes meet at a gate between the parts, and the contacts' passes
-tell each other there whether they moved a robot. A robot's arithmetic is the same in any
-lane, and the shared parts run in the same order, so the records are those of one thread.
+only its own state: sensing and choosing a command, moving, finding which robots it may
+touch, being pushed out of the arena's walls and obstacles, being scored and watched. The
+first lane alone does what robots share: filing the robots into the robot grid, pushing
+pairs of robots apart (in the order of all pairs, `world.contacts`), the observer's count
+of the window, the records and the clock. Lanes meet at a gate between the parts, and
+the contacts' passes tell each other there whether they moved a robot. A robot's
+arithmetic is the same in any lane, and the shared parts run in the same order, so the
+records are those of one thread.
 
 Lanes pay only where an arena is large: a meeting costs about a microsecond, and six
 robots step in about a microsecond. `lanes_for` decides.
@@ -34,7 +35,8 @@ machine the lane it waits for may be waiting for a core."""
 GATE_FIELDS = 2
 """A gate begins with (lanes arrived, meetings so far), zeros to begin; then, for the
 contacts, two rows (by a pass's parity, so that a pass's words are never written while a
-lane may still read the last pass's) of one word per lane and one for the pairs."""
+lane may still read the last pass's) of one word per lane and one for the pairs, and one
+word per lane for the candidate pairs it found (`candidate_words`)."""
 
 
 @intrinsic
@@ -106,7 +108,7 @@ def lanes_for(arenas: int, robots: int, threads: int) -> int:
 
 def new_gates(arenas: int, lanes: int = 1) -> np.ndarray:
     """One gate per arena, for `lanes` lanes."""
-    return np.zeros((arenas, GATE_FIELDS + 2 * (lanes + 1)), dtype=np.int64)
+    return np.zeros((arenas, GATE_FIELDS + 2 * (lanes + 1) + lanes), dtype=np.int64)
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
@@ -114,6 +116,12 @@ def contact_words(p: int, lanes: int) -> int:
     """Where in a gate the words of the contacts' pass p begin: lane k's at this plus k,
     the pairs' at this plus `lanes`."""
     return GATE_FIELDS + (p % 2) * (lanes + 1)
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def candidate_words(lanes: int) -> int:
+    """Where in a gate the contacts' candidate counts begin: lane k's at this plus k."""
+    return GATE_FIELDS + 2 * (lanes + 1)
 
 
 def lane_scratch(scratch: Scratch) -> Scratch:

@@ -37,6 +37,7 @@ from embevo.world.lanes import lane_robots, lane_scratch, lanes_for, meet, new_g
 from embevo.world.motion import integrate_facing, wheel_speeds
 from embevo.world.neighbours import clear_robots, file_robots
 from embevo.world.noise import step_key
+from embevo.world.prefetch import AHEAD, prefetch_senses
 from embevo.world.rescue import rescue_plan
 from embevo.world.sensors import sensor_code
 from embevo.world.walk import next_leg
@@ -94,6 +95,8 @@ def _arena_season(b: int, steps: int, lane: int, lanes: int, gate: np.ndarray,
             meet(gate, lanes)
         key = step_key(population.seeds[b], population.clock[b])
         for r in range(lo, hi):
+            if r + AHEAD < hi:
+                prefetch_senses(r + AHEAD, arena_pose, geometry, work)
             st = status[b, r]
             rescuing[r] = st[DRIVE_LEFT] > 0 or st[TURN_LEFT] > 0
             driving[r] = st[DRIVE_LEFT] > 0

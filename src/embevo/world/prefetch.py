@@ -1,0 +1,66 @@
+"""Prefetching: asking the processor to load, a few robots ahead, what a robot's step will
+look up in the arena's grids.
+
+Robots are numbered in no order of place, so among thousands each one's cell of the
+robot grid, of the clearance field and of the obstacle grid lies far in memory from the
+last robot's, and every look-up waits for memory. A robot's sensing takes longer than the
+processor can look ahead by itself; a prefetch `AHEAD` robots before lets those loads run
+while the robots between are stepped. A prefetch is a hint: what is computed is the same
+with or without it.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+from llvmlite import ir
+from numba import types
+from numba.core import cgutils
+from numba.extending import intrinsic
+
+from embevo.world.geometry import cell_of
+from embevo.world.kernel_data import Geometry, Scratch
+
+AHEAD = 12
+"""How many robots ahead the look-ups are prefetched: enough for the loads to arrive
+before the robot is stepped (measured: 4 ahead spared about half as much as 12)."""
+
+
+@intrinsic
+def _prefetch(typingctx, array, index):
+    """Hint that array[index] will be read soon (llvm.prefetch: a read, kept in every
+    cache level)."""
+    signature = types.void(array, types.intp)
+
+    def codegen(context, builder, sig, args):
+        view = context.make_array(sig.args[0])(context, builder, args[0])
+        pointer = cgutils.get_item_pointer(context, builder, sig.args[0], view, [args[1]])
+        byte_pointer = ir.IntType(8).as_pointer()
+        word = ir.IntType(32)
+        function = cgutils.get_or_insert_function(
+            builder.module, ir.FunctionType(ir.VoidType(), [byte_pointer, word, word, word]),
+            "llvm.prefetch.p0")
+        builder.call(function, [builder.bitcast(pointer, byte_pointer), ir.Constant(word, 0),
+                                ir.Constant(word, 3), ir.Constant(word, 1)])
+        return context.get_dummy_value()
+    return signature, codegen
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def prefetch_neighbours(r: int, geometry: Geometry, scratch: Scratch) -> None:
+    """Prefetch the robot grid's cells around filed robot r (three runs of three cells)."""
+    stride = geometry.robot_ny + 2
+    home = scratch.home[r]
+    for side in range(-1, 2):
+        _prefetch(scratch.head, home + side * stride - 1)
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def prefetch_senses(r: int, pose: np.ndarray, geometry: Geometry, scratch: Scratch) -> None:
+    """Prefetch what robot r's sensing looks up first: its cells of the robot grid, of the
+    clearance field and of the obstacle grid's list."""
+    x, y = pose[r, 0], pose[r, 1]
+    prefetch_neighbours(r, geometry, scratch)
+    _prefetch(geometry.clearance, cell_of(x, y, geometry.clear_cell, geometry.clear_nx,
+                                          geometry.clear_ny))
+    _prefetch(geometry.edges_at[:, 0], cell_of(x, y, geometry.cell, geometry.nx, geometry.ny))
