@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from embevo.ramnet import Networks, connectivity_matrix
-from embevo.world import BatchWorld, SensorModel, load_arena
+from embevo.world import BatchWorld, SensorModel, contacts, load_arena
 from embevo.world import lanes as lanes_module
 from embevo.world.lanes import lane_robots, lane_scratch, lanes_for, meet, new_gates
 from embevo.world.recording import Recording
@@ -70,10 +70,12 @@ def test_lanes_only_for_large_arenas_when_threads_would_idle():
     assert lanes_for(arenas=3, robots=10086, threads=8) == 2
 
 
-def _season(lane_robots_fewest, threads, monkeypatch):
+def _season(lane_robots_fewest, threads, monkeypatch, shared_search=False):
     """A 10 s season of 90 robots in the complex arena tiled 4 x 4 (noisy sensors, random
-    networks, recorded), with lanes of at least `lane_robots_fewest` robots."""
+    networks, recorded), with lanes of at least `lane_robots_fewest` robots (sharing the
+    contacts' first search for candidates if `shared_search`)."""
     monkeypatch.setattr(lanes_module, "LANE_ROBOTS", lane_robots_fewest)
+    monkeypatch.setattr(contacts, "SHARED_SEARCH", 90 if shared_search else 10_000)
     monkeypatch.setattr(numba, "get_num_threads", lambda: threads)
     rng = np.random.default_rng(11)
     networks = Networks(SPEC, connectivity_matrix(SPEC, rng)[None],
@@ -86,10 +88,11 @@ def _season(lane_robots_fewest, threads, monkeypatch):
     return world, first, second
 
 
-@pytest.mark.parametrize("threads", [2, 3])
-def test_a_season_in_lanes_records_what_one_thread_records(threads, monkeypatch):
+@pytest.mark.parametrize(("threads", "shared_search"), [(2, False), (2, True), (3, True)])
+def test_a_season_in_lanes_records_what_one_thread_records(threads, shared_search,
+                                                            monkeypatch):
     alone, *alone_results = _season(10_000, threads, monkeypatch)
-    in_lanes, *lanes_results = _season(20, threads, monkeypatch)
+    in_lanes, *lanes_results = _season(20, threads, monkeypatch, shared_search)
     assert lanes_for(1, 90, threads) == threads
     for one, many in zip(alone_results, lanes_results, strict=True):
         for field in ("fitness", "collisions", "distance", "command_steps"):

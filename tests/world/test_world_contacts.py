@@ -122,9 +122,10 @@ def _resolve_lane(pose, radius, geometry, scratch, lane, lanes, gate):
     resolve_contacts(pose, radius, geometry, scratch_row(scratch, 0), lane, lanes, gate)
 
 
-def _resolve(pose, radius, geometry, scratch, lanes):
-    """The contacts of one arena resolved in `lanes` lanes, each on a thread of its own."""
-    gate = new_gates(1, lanes)[0]
+def _resolve(pose, radius, geometry, scratch, lanes, shared):
+    """The contacts of one arena resolved in `lanes` lanes, each on a thread of its own,
+    sharing the first pass's search for candidates if `shared`."""
+    gate = new_gates(1, lanes, shared)[0]
     works = [scratch] + [lane_scratch(scratch) for _ in range(lanes - 1)]
     with ThreadPoolExecutor(lanes) as threads:
         list(threads.map(lambda lane: _resolve_lane(pose, radius, geometry, works[lane], lane,
@@ -143,16 +144,16 @@ def crowd(rng, robots, spacing, jitter):
 @pytest.mark.parametrize(("spacing", "jitter", "wall"), [
     (0.2, 0.001, 0.899), (0.2, 0.0025, 0.899), (0.2, 0.015, 0.899), (0.2, 0.001, 0.905)])
 @pytest.mark.parametrize("capacity", [None, 3])
-@pytest.mark.parametrize("lanes", [1, 2, 3])
+@pytest.mark.parametrize(("lanes", "shared"), [(1, False), (2, False), (2, True), (3, True)])
 def test_contacts_push_as_every_pair_does_in_four_passes(spacing, jitter, wall, capacity,
-                                                         lanes):
+                                                         lanes, shared):
     """Crowds pressed together by up to a few millimetres (later passes push the pairs
     listed in the first: what pushes there are less than half the margin) or centimetres
     (pushes farther than that: the later passes find pairs through the grid, from the
     pair where the limit was crossed on), with room for the candidates or for three only,
-    in one lane or in lanes that find the first pass's candidates: positions, contacts and
-    their directions are those of pushing every pair, then every robot out of every edge,
-    four times (tests/world/reference_world.py)."""
+    in one lane or in lanes, which may share the first pass's search for candidates:
+    positions, contacts and their directions are those of pushing every pair, then every
+    robot out of every edge, four times (tests/world/reference_world.py)."""
     rng = np.random.default_rng(11)
     arena = open_arena(4.0, cylinders=[((3.05, 2.0), 0.15)], walls=[((0.5, wall), (3.5, wall))])
     radius = 0.1
@@ -163,7 +164,7 @@ def test_contacts_push_as_every_pair_does_in_four_passes(spacing, jitter, wall, 
         if capacity is not None:
             scratch = scratch._replace(pairs=np.zeros((1, capacity, 2), dtype=np.int64))
         mine = poses.copy()
-        _resolve(mine, radius, world._geometry, scratch, lanes)
+        _resolve(mine, radius, world._geometry, scratch, lanes, shared)
         theirs = poses.copy()
         touching, angle = np.zeros(robots, dtype=np.bool_), np.zeros(robots)
         reference_contacts(theirs, radius, arena.segments, arena.discs, touching, angle)

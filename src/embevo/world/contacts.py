@@ -10,7 +10,7 @@ import numpy as np
 from embevo.world.clearance import arena_may_be_near
 from embevo.world.geometry import cell_of, closest_on_segment, farther_than
 from embevo.world.kernel_data import Geometry, Scratch, kernel_part
-from embevo.world.lanes import candidate_words, contact_words, lane_robots, meet
+from embevo.world.lanes import SHARES_SEARCH, candidate_words, contact_words, lane_robots, meet
 from embevo.world.neighbours import clear_robots, file_robots, neighbours
 from embevo.world.prefetch import AHEAD, prefetch_neighbours
 
@@ -222,6 +222,13 @@ def _first_pass_pairs(pose, radius, geometry, scratch, lane, lanes, gate) -> tup
     return moved, listed
 
 
+SHARED_SEARCH = 2000
+"""Fewest robots of an arena in lanes for its lanes to share the first pass's search for
+candidates (`_first_pass_pairs`; `season.run_season` says so at their gate); below, the
+first lane's one scan costs less than the two meetings more a step. Measured in two
+lanes (`benchmarks/side_by_side.py`, sharing against not): 1,014 robots stepped 1.19
+times slower sharing, 2,400 robots 1.04 times faster, 5,046 about the same, 10,086
+1.10 times faster."""
 MOVED, DROPPED = 1, 2
 """What a part of a pass tells the others (`resolve_contacts`): it moved a robot; the
 candidate pairs stand no more (a robot pushed farther than SHIFT_LIMIT in the step, or
@@ -282,7 +289,8 @@ def resolve_contacts(pose: np.ndarray, radius: float, geometry: Geometry, scratc
     every pair through the grid in every pass.
 
     In lanes (`world.lanes`: this is lane `lane` of `lanes`, meeting at `gate`), each
-    lane readies and pushes out of the arena its own robots, and finds its robots'
+    lane readies and pushes out of the arena its own robots, and, if the gate says so
+    (`lanes.SHARES_SEARCH`, among SHARED_SEARCH robots or more), finds its robots'
     candidates for the first pass (`_first_pass_pairs`); the first alone pushes the
     pairs. Between the parts they meet, and tell each other at the gate whether they
     moved a robot. A robot's push out of the arena depends on it alone, and the
@@ -304,7 +312,7 @@ def resolve_contacts(pose: np.ndarray, radius: float, geometry: Geometry, scratc
     for p in range(PASSES):
         words = contact_words(p, lanes)
         moved = False
-        if p == 0 and together:
+        if p == 0 and together and gate[SHARES_SEARCH]:
             moved, listed = _first_pass_pairs(pose, radius, geometry, scratch, lane, lanes,
                                               gate)
         elif lead and (p == 0 or listed < 0):

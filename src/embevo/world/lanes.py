@@ -32,8 +32,9 @@ LANE_ROBOTS = 500
 SPINS = 1000
 """Times a lane looks at the gate before it lets another thread have the core: on a busy
 machine the lane it waits for may be waiting for a core."""
-GATE_FIELDS = 2
-"""A gate begins with (lanes arrived, meetings so far), zeros to begin; then, for the
+GATE_FIELDS = 3
+"""A gate begins with (lanes arrived, meetings so far), zeros to begin, and whether the
+lanes share the contacts' search for candidates (`SHARES_SEARCH`); then, for the
 contacts, two rows (by a pass's parity, so that a pass's words are never written while a
 lane may still read the last pass's) of one word per lane and one for the pairs, and one
 word per lane for the candidate pairs it found (`candidate_words`)."""
@@ -106,9 +107,17 @@ def lanes_for(arenas: int, robots: int, threads: int) -> int:
     return max(1, min(threads // arenas, robots // LANE_ROBOTS))
 
 
-def new_gates(arenas: int, lanes: int = 1) -> np.ndarray:
-    """One gate per arena, for `lanes` lanes."""
-    return np.zeros((arenas, GATE_FIELDS + 2 * (lanes + 1) + lanes), dtype=np.int64)
+SHARES_SEARCH = 2
+"""Where a gate says whether its lanes share the contacts' first search for candidate
+pairs (`contacts.resolve_contacts`)."""
+
+
+def new_gates(arenas: int, lanes: int = 1, shared_search: bool = False) -> np.ndarray:
+    """One gate per arena, for `lanes` lanes (sharing the contacts' first search for
+    candidates if `shared_search`)."""
+    gates = np.zeros((arenas, GATE_FIELDS + 2 * (lanes + 1) + lanes), dtype=np.int64)
+    gates[:, SHARES_SEARCH] = shared_search
+    return gates
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")

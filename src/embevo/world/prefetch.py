@@ -23,7 +23,8 @@ from embevo.world.kernel_data import Geometry, Scratch
 
 AHEAD = 12
 """How many robots ahead the look-ups are prefetched: enough for the loads to arrive
-before the robot is stepped (measured: 4 ahead spared about half as much as 12)."""
+before the robot is stepped (among 10,086 robots a step without prefetching took 1.05
+times as long as with it 4 ahead, 1.10 times as with it 12 ahead)."""
 
 
 @intrinsic

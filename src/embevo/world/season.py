@@ -19,6 +19,7 @@ from embevo.commands import HELD_STEPS, Command
 from embevo.fitness import RESCUE, account_step
 from embevo.genome import PER_FULL_SPEED
 from embevo.ramnet import UNSEEN, network_command
+from embevo.world import contacts
 from embevo.world.compile_ahead import start_compiling_ahead
 from embevo.world.contacts import resolve_contacts, sector_of
 from embevo.world.exploration import count_step, end_of_step, watch_robot
@@ -239,8 +240,8 @@ thread at once, or the first would wait for ever at the gate."""
 def _run_in_lanes(steps: int, lanes: int, rest: tuple, scratch: Scratch,
                   observer: Observer) -> None:
     """Every arena stepped in `lanes` lanes, each lane on a thread of its own."""
-    arenas = rest[0].pose.shape[0]
-    gates = new_gates(arenas, lanes)
+    arenas, robots = rest[0].pose.shape[:2]
+    gates = new_gates(arenas, lanes, robots >= contacts.SHARED_SEARCH)
     works = [scratch] + [lane_scratch(scratch) for _ in range(lanes - 1)]
 
     def lane_of(task: tuple[int, int]) -> None:
