@@ -208,7 +208,8 @@ def _first_pass_pairs(pose, radius, geometry, scratch, lane, lanes, gate) -> tup
     if lead:
         file_robots(pose, geometry, scratch)
     meet(gate, lanes)
-    counts = gate[candidate_words(lanes):candidate_words(lanes) + lanes]
+    first = candidate_words(lanes)
+    counts = gate[first:first + lanes]
     counts[lane] = _find_candidates(pose, radius, geometry, scratch, lane, lanes)
     meet(gate, lanes)
     if not lead:

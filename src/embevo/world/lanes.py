@@ -4,13 +4,14 @@ An arena of thousands of robots is more work a control period than a thread does
 real time. Its robots are cut into lanes, runs of consecutive robots, one a thread. Each
 lane steps its robots through the parts of a control period in which a robot writes
 only its own state: sensing and choosing a command, moving, finding which robots it may
-touch, being pushed out of the arena's walls and obstacles, being scored and watched. The
-first lane alone does what robots share: filing the robots into the robot grid, pushing
-pairs of robots apart (in the order of all pairs, `world.contacts`), the observer's count
-of the window, the records and the clock. Lanes meet at a gate between the parts, and
-the contacts' passes tell each other there whether they moved a robot. A robot's
-arithmetic is the same in any lane, and the shared parts run in the same order, so the
-records are those of one thread.
+touch (in the largest arenas, `contacts.SHARED_SEARCH`), being pushed out of the arena's
+walls and obstacles, being scored and watched. The first lane alone does what robots
+share: filing the robots into the robot grid, pushing pairs of robots apart (in the
+order of all pairs, `world.contacts`), the observer's count of the window, the records
+and the clock. Lanes meet at a gate between the parts, and the contacts' passes tell
+each other there whether they moved a robot. A robot's arithmetic is the same in any
+lane, and the shared parts run in the same order, so the records are those of one
+thread.
 
 Lanes pay only where an arena is large: a meeting costs about a microsecond, and six
 robots step in about a microsecond. `lanes_for` decides.
