@@ -52,17 +52,28 @@ REPEATS = 3
 ROBOT_STEPS = 1_000_000
 
 
+def random_networks(robots: int) -> Networks:
+    """`robots` random networks of the chapter's size, seeded by their number."""
+    rng = np.random.default_rng(robots)
+    spec = NetworkSpec()
+    return Networks(spec, connectivity_matrix(spec, rng)[None],
+                    rng.integers(0, 2, size=(1, robots, spec.total_bits), dtype=np.uint8))
+
+
+def tiled_world(robots: int) -> BatchWorld:
+    """`robots` robots in the complex arena tiled to the chapter's density, with the
+    chapter's Experiment 1 rules and noisy medium sensors."""
+    return BatchWorld(population_arena(load_arena("complex"), robots),
+                      rules_named("chapter-exp1"), robots=robots, seed=robots,
+                      sensors=SensorModel("medium", noise_sd=0.005, false_rate=0.001))
+
+
 def season_seconds(robots: int) -> tuple[float, float]:
     """(median wall time of a SEASON s working season of `robots` robots, wall time to
     build their arena and world)."""
-    rng = np.random.default_rng(robots)
-    spec = NetworkSpec()
-    networks = Networks(spec, connectivity_matrix(spec, rng)[None],
-                        rng.integers(0, 2, size=(1, robots, spec.total_bits), dtype=np.uint8))
+    networks = random_networks(robots)
     start = time.perf_counter()
-    world = BatchWorld(population_arena(load_arena("complex"), robots),
-                       rules_named("chapter-exp1"), robots=robots, seed=robots,
-                       sensors=SensorModel("medium", noise_sd=0.005, false_rate=0.001))
+    world = tiled_world(robots)
     built = time.perf_counter() - start
     world.configure(networks=networks)
     world.working_season(0.1)

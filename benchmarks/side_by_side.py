@@ -30,24 +30,15 @@ STEP = 0.01
 
 
 def worker(robots: int, threads: int, season: float) -> None:
-    """Build the world, say "ready", then step a season for every line read and print
-    its ns per robot-step (embevo imported from PYTHONPATH: the tree under test)."""
+    """Build the world (`populations.tiled_world`), say "ready", then step a season for
+    every line read and print its ns per robot-step (embevo imported from PYTHONPATH:
+    the tree under test)."""
     import numba
-    import numpy as np
 
-    from embevo.fitness import rules_named
-    from embevo.ramnet import Networks, NetworkSpec, connectivity_matrix
-    from embevo.world import BatchWorld, SensorModel, load_arena
-    from embevo.world.tiling import population_arena
+    from populations import random_networks, tiled_world
 
     numba.set_num_threads(threads)
-    rng = np.random.default_rng(robots)
-    spec = NetworkSpec()
-    networks = Networks(spec, connectivity_matrix(spec, rng)[None],
-                        rng.integers(0, 2, size=(1, robots, spec.total_bits), dtype=np.uint8))
-    world = BatchWorld(population_arena(load_arena("complex"), robots),
-                       rules_named("chapter-exp1"), robots=robots, seed=robots,
-                       sensors=SensorModel("medium", noise_sd=0.005, false_rate=0.001))
+    networks, world = random_networks(robots), tiled_world(robots)
     world.configure(networks=networks)
     world.working_season(0.1)
     print("ready", flush=True)
