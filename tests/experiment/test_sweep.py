@@ -21,7 +21,7 @@ import pytest
 from embevo.experiment.config import load_config, parse_config
 from embevo.experiment.runner import Run
 from embevo.experiment.study import Study, grid_points, parse_grid
-from embevo.experiment.sweep import batch_size, plan_tasks
+from embevo.experiment.sweep import TASK_ROBOTS, batch_size, plan_tasks, task_replicates
 from embevo.monitor.compare import compare
 from embevo.monitor.store import STORE_NAME, Store
 from embevo.monitor.sweep_store import RECORD_TABLES, SWEEP_STORE_NAME, SweepStore
@@ -464,6 +464,20 @@ def test_a_task_holds_no_more_replicates_than_fit_one_world():
     assert batch_size(2, 3, 1) == 2
     assert [(t.point, t.replicates) for t in tasks] == [(0, (0,)), (0, (1,)), (0, (2,)),
                                                         (1, (0, 1)), (1, (2,))]
+
+
+def test_a_task_of_large_populations_holds_few_replicates():
+    """A task's work is lost if its worker dies: a thousand robots' replicates go one a
+    task, six robots' as many as keep the workers busy."""
+    study = Study.model_validate({"sweep": {"name": "swarms", "presets": ["swarm-1000"],
+                                            "replicates": 12, "generations": 1}})
+    point, = grid_points(study)
+    assert task_replicates(point.config.individuals) == 1
+    assert task_replicates(96) == TASK_ROBOTS // 96 < batch_size(3, 30, 1)
+    assert task_replicates(6) == TASK_ROBOTS // 6
+    assert task_replicates(20_000) == 1
+    tasks = plan_tasks(2, 12, 2, most=[task_replicates(point.config.individuals)] * 2)
+    assert [len(t.replicates) for t in tasks] == [1] * 24
 
 
 def test_a_sweep_of_ten_thousand_robots_runs_its_replicates_one_a_task(tmp_path):

@@ -39,6 +39,12 @@ TASKS_PER_WORKER = 4
 """Tasks a worker gets on average: enough to keep every worker busy to the end."""
 RETRIES = 2
 """Times Dask re-runs a task that raised (a dead worker's tasks are re-run anyway)."""
+TASK_ROBOTS = 1_024
+"""Most robots a task steps (replicates x robots), at least one replicate: a task's records
+reach the store only when it ends, so a killed sweep loses its running tasks' work and the
+progress moves task by task; batching replicates saves only the per-world overhead, small
+beside a thousand robots' steps (a 1,014-robot replicate of 120 generations is some eight
+minutes of one core)."""
 
 
 def check_scheduler(address: str | None) -> None:
@@ -80,12 +86,18 @@ def batch_size(points: int, replicates: int, workers: int) -> int:
                                              / (TASKS_PER_WORKER * max(1, workers)))))
 
 
+def task_replicates(robots: int) -> int:
+    """The most replicates of `robots` robots in one task: within `TASK_ROBOTS` and what
+    one world holds, at least one."""
+    return max(1, min(most_replicates(robots), TASK_ROBOTS // robots))
+
+
 def plan_tasks(points: int, replicates: int, workers: int,
                recorded: set[tuple[int, int]] = frozenset(),
                most: Sequence[int] | None = None) -> list[Task]:
     """The tasks of a sweep still to run, grid point after grid point: the replicates not
     in `recorded` (point, replicate), batched for `workers`, at most most[p] replicates a
-    task of point p (as many as fit one world, `one_world.most_replicates`)."""
+    task of point p (`task_replicates`)."""
     size = batch_size(points, replicates, workers)
     tasks = []
     for p in range(points):
@@ -253,7 +265,7 @@ class Sweep:
         """The tasks whose records are not in the store yet, batched for `workers`."""
         return plan_tasks(len(self.points), self.spec.replicates, workers,
                           self.store.recorded(),
-                          [most_replicates(p.config.individuals) for p in self.points])
+                          [task_replicates(p.config.individuals) for p in self.points])
 
     def run(self, client, workers: int, threads: int | None,
             progress: Callable[[TaskDone], None] | None = None) -> None:
