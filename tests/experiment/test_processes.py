@@ -119,6 +119,25 @@ def test_a_lossy_radio_in_lock_step_loses_what_the_one_process_run_loses(tmp_pat
     assert records(out) == expected
 
 
+def test_gossip_over_a_radio_with_range_in_lock_step_equals_the_in_process_run(
+        tmp_path, broker):
+    """A 1 m range with carrier sense and gossip: the world process places every radio
+    where its body ended the working season, so the same robots hear each other, the same
+    frames collide and the same robots keep as in one process."""
+    config = short(3, range=1.0, carrier_sense=True)
+    data = config.model_dump(mode="json")
+    data["mating"].update(protocol="gossip", hops=2, window=3.0)
+    config = parse_config(data)
+    expected = one_process(config, tmp_path / "one")
+    roles = [r[3] for r in expected["robots"]]
+    assert "keep" in roles and set(roles) - {"keep"}  # the range did part the robots
+    out = tmp_path / "processes"
+    assert run_processes(config, out, broker.broker, time_scale=SCALE).recorded == 3
+    assert records(out) == expected
+    born = json.loads((out / "robots" / "1.json").read_text())["mating"]
+    assert (born["protocol"], born["hops"], born["window"]) == ("gossip", 2, 3.0)
+
+
 def background(config, out, broker, **options) -> threading.Thread:
     result = {}
     thread = threading.Thread(target=lambda: result.setdefault(
@@ -240,8 +259,14 @@ def test_a_robot_process_loads_no_world_experiment_or_monitor_code():
 def test_bad_robot_and_process_options_are_one_line(tmp_path):
     config = tmp_path / "c.toml"
     config.write_text('extends = "exp3"\n')
+    gossip = tmp_path / "gossip.toml"
+    gossip.write_text('extends = "exp3"\n[mating]\nprotocol = "gossip"\n')
     for argv, words in ((["robot", "--id", "9", "--broker", "mqtt://127.0.0.1:1",
                           "--config", config], "robots 1..6"),
+                        (["robot", "--id", "1", "--broker", "mqtt://127.0.0.1:1",
+                          "--config", gossip, "--real-time"], "run in lock-step only"),
+                        (["world", "--broker", "mqtt://127.0.0.1:1", "--config", gossip,
+                          "--real-time"], "run in lock-step only"),
                         (["robot", "--id", "2", "--broker", "http://x", "--config", config],
                          "expected mqtt://HOST:PORT"),
                         (["run", "exp3", "--processes", "--broker", "mqtt://127.0.0.1:1",

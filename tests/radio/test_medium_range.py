@@ -117,19 +117,25 @@ def test_a_short_range_changes_who_hears_whom_in_a_run(tmp_path):
     assert all(s[2] > 3.91 + 1.0 for s in seasons)
 
 
-def test_robot_processes_refuse_a_radio_with_range(tmp_path):
+def test_robot_processes_in_real_time_refuse_a_radio_with_range(tmp_path):
+    """In real time the radio is the broker's one topic: a range or a local protocol is
+    refused there, and taken in lock-step."""
     from embevo.experiment.processes import ProcessError
     from embevo.experiment.processes.launcher import check_can_run
 
     data = load_config("exp3").model_dump(mode="json")
     data["radio"]["range"] = 1.0
     with pytest.raises(ProcessError, match="radio.range: a radio with range"):
-        check_can_run(parse_config(data), tmp_path / "out", None, False, "refused")
+        check_can_run(parse_config(data), tmp_path / "out", None, False, "refused",
+                      lockstep=False)
     data["radio"]["range"] = None
     data["mating"]["protocol"] = "gossip"
     with pytest.raises(ProcessError, match="mating.protocol: a radio with range"):
-        check_can_run(parse_config(data), tmp_path / "out", None, False, "refused")
+        check_can_run(parse_config(data), tmp_path / "out", None, False, "refused",
+                      lockstep=False)
     assert not (tmp_path / "out").exists()
+    data["radio"]["range"] = 1.0
+    check_can_run(parse_config(data), tmp_path / "out", None, False, "refused")
 
 
 def test_a_gossip_run_with_range_resumes_to_the_records_of_one_that_ran_through(tmp_path):

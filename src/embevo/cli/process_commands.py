@@ -34,7 +34,8 @@ def robot(
     process, its radio on the broker. (`embevo run --processes` starts each robot as
     `python -m embevo.robot.process --birth FILE`, which loads nothing but the robot's own
     code; this command is the same robot, born from the config.)"""
-    from embevo.experiment.processes.launcher import births
+    from embevo.experiment.processes import ProcessError
+    from embevo.experiment.processes.launcher import births, check_real_time
     from embevo.radio.link import Broker, BrokerError
     from embevo.radio.mqtt import LinkFaults
     from embevo.robot.process import live
@@ -42,6 +43,11 @@ def robot(
     settings = process_config(config)
     if robot_id > settings.population.robots:
         fail(f"--id {robot_id}: the team has robots 1..{settings.population.robots}")
+    try:
+        if real_time:
+            check_real_time(settings)
+    except ProcessError as error:
+        fail(str(error))
     faults = LinkFaults(settings.radio.loss if loss is None else loss,
                         settings.radio.corruption if corruption is None else corruption)
     try:
@@ -61,11 +67,14 @@ def world(
 ) -> None:
     """The world process: the bodies of replicate 0, each robot served its own sensors."""
     from embevo.experiment.processes import ProcessError
+    from embevo.experiment.processes.launcher import check_real_time
     from embevo.experiment.processes.world import WorldProcess
     from embevo.radio.link import Broker, BrokerError
 
     settings = process_config(config)
     try:
+        if real_time:
+            check_real_time(settings)
         WorldProcess(settings, Broker.parse(broker), lockstep=not real_time,
                      time_scale=time_scale).run()
     except (BrokerError, ProcessError) as error:

@@ -32,7 +32,8 @@ ControllerName = Literal[CONTROLLERS]
 class MatingTerms:
     """What the population agreed on before the experiment (`robot.evolution.MatingRules`
     as plain data): its size, the selection strategy and its parameters, the mutation
-    rate, the evolvable bits, back-mutation prevention, the shared seed, the link."""
+    rate, the evolvable bits, back-mutation prevention, the shared seed, the link, and the
+    mating protocol with its call window (s) and hops (`robot.local_mating`)."""
 
     robots: int
     selection: str
@@ -43,6 +44,9 @@ class MatingTerms:
     shared_seed: int
     channel: Channel
     selection_params: dict[str, int] = field(default_factory=dict)
+    protocol: Literal["chapter", "neighbourhood", "gossip"] = "chapter"
+    window: Annotated[float, Field(gt=0)] = 2.0
+    hops: Annotated[int, Field(ge=1)] = 1
 
 
 @dataclass(frozen=True)

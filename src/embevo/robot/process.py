@@ -132,7 +132,8 @@ def robot_from_birth(birth: Birth, transport: Transport) -> Robot:
         robots=m.robots, strategy=make_strategy(m.selection, **m.selection_params),
         mutation_rate=m.mutation_rate, evolvable=bits_of(m.evolvable).astype(bool),
         back_mutation=m.back_mutation, back_mutation_keeps_rate=m.keeps_rate,
-        shared_seed=m.shared_seed, channel=m.channel)
+        shared_seed=m.shared_seed, channel=m.channel, protocol=m.protocol, window=m.window,
+        hops=m.hops)
     return Robot(birth.robot, birth.network, np.array(birth.connectivity, dtype=np.int64),
                  rules, bits_of(birth.chromosome), transport, generator(*birth.rng_path),
                  speeds_evolved=birth.speeds_evolved)

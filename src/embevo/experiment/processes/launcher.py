@@ -63,7 +63,8 @@ def birth(config: Config, robot: Robot, connectivity: tuple[tuple[int, ...], ...
             selection_params=strategy_params(config), mutation_rate=rules.mutation_rate,
             evolvable=bit_string(rules.evolvable), back_mutation=rules.back_mutation,
             keeps_rate=rules.back_mutation_keeps_rate, shared_seed=rules.shared_seed,
-            channel=rules.channel),
+            channel=rules.channel, protocol=rules.protocol, window=rules.window,
+            hops=rules.hops),
         rng_path=(config.experiment.seed, b, int(Stream.ROBOT), robot.robot_id),
         link_rng_path=(config.experiment.seed, b, int(Stream.LINK), robot.robot_id),
         radio=LinkFaults(config.radio.loss, config.radio.corruption),
@@ -210,7 +211,7 @@ def run_processes(config: Config, out: Path, broker: Broker | None = None,
     compiled for this host). Every child dies with the driver."""
     out = Path(out)
     refusal = f"{out} already holds a run; use --force to overwrite it"
-    check_can_run(config, out, broker, force, refusal, controller)
+    check_can_run(config, out, broker, force, refusal, controller, lockstep)
     layout = load_arena(config.world.arena, config.population.robots).layout
     record = record or runfolder.provenance(config.experiment.name, {}, config.experiment.seed)
     with runfolder.claimed(out, STORE_NAME, force, refusal, lambda: runfolder.write_config(
@@ -249,22 +250,31 @@ def run_processes(config: Config, out: Path, broker: Broker | None = None,
             lock.release()
 
 
+def check_real_time(config: Config) -> None:
+    """A ProcessError for a radio with range or a local mating protocol in real time: they
+    run in lock-step only, where the world process simulates the air at the robots'
+    places (in real time the radio is the broker's one topic)."""
+    if config.radio.range is not None or config.mating.protocol != "chapter":
+        field = "radio.range" if config.radio.range is not None else "mating.protocol"
+        raise ProcessError(f"{field}: a radio with range and the local mating protocols "
+                           "run in lock-step only (without --real-time), where the world "
+                           "process simulates the air at the robots' places")
+
+
 def check_can_run(config: Config, out: Path, broker: Broker | None, force: bool,
-                  refusal: str, controller: str = "python") -> None:
+                  refusal: str, controller: str = "python", lockstep: bool = True) -> None:
     """A ProcessError or FolderError, before anything is touched, for a run that cannot be
     made: a reference controller, an unknown robot controller or a C one without gcc, a
-    folder that holds a run, a broker that does not answer MQTT, no broker and no
-    mosquitto to start."""
+    radio with range or a local protocol in real time (`lockstep` False), a folder that
+    holds a run, a broker that does not answer MQTT, no broker and no mosquitto to start."""
     if config.population.controller != "network":
         raise ProcessError(f"population.controller {config.population.controller!r} is a "
                            "reference stepped in the world, not an embedded controller: it "
                            "runs in one process only (embevo run without --processes)")
     if controller not in CONTROLLERS:
         raise ProcessError(f"controller {controller!r}: choose from {', '.join(CONTROLLERS)}")
-    if config.radio.range is not None or config.mating.protocol != "chapter":
-        field = "radio.range" if config.radio.range is not None else "mating.protocol"
-        raise ProcessError(f"{field}: a radio with range and the local mating protocols "
-                           "run in one process only (embevo run without --processes)")
+    if not lockstep:
+        check_real_time(config)
     if controller == "c":
         try:
             require("gcc")

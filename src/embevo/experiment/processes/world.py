@@ -94,7 +94,7 @@ class WorldProcess:
                     break
                 self._working_season(c, inbox, world, levels)
                 if air is not None:
-                    self._mating_season(c, g, *air)
+                    self._mating_season(c, g, *air, world.pose[0, :, :2])
                 done += 1
             return done
         finally:
@@ -115,11 +115,14 @@ class WorldProcess:
             medium.attach(node)
         return medium, nodes
 
-    def _mating_season(self, c: Link, g: int, medium: SimMedium,
-                       nodes: list[RemoteNode]) -> None:
+    def _mating_season(self, c: Link, g: int, medium: SimMedium, nodes: list[RemoteNode],
+                       places: np.ndarray) -> None:
         """Generation g's mating season on the simulated air (lock-step), as the runner's
-        `run_mating_season` drives it; its radio counts go to the monitor."""
+        `run_mating_season` drives it, every radio where its body ended the working season
+        (`places`, robot by robot: who hears whom, with a range); its radio counts go to
+        the monitor."""
         medium.advance(self.config.season.seconds)
+        medium.place({node.node_id: places[node.node_id - 1] for node in nodes})
         start = medium.clock
         live = [node for node in nodes if node.node_id in self.alive]
         for node in live:
