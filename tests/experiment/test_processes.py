@@ -226,6 +226,32 @@ def test_garbage_on_the_radio_in_real_time_is_dropped_and_counted(tmp_path, brok
     assert all(n > 0 for (n,) in damaged)
 
 
+def test_a_robot_process_stopped_by_sigterm_removes_its_c_builds(tmp_path, broker):
+    """The driver stops its children with SIGTERM: a robot deciding in C removes the
+    folder of its builds on the way out (and a Python robot makes none)."""
+    from embevo.experiment.processes.launcher import births
+
+    scratch = tmp_path / "scratch"
+    scratch.mkdir()
+    birth = tmp_path / "1.json"
+    birth.write_text(births(short(1), controller="c")[0].to_json())
+    robot = subprocess.Popen([sys.executable, "-m", "embevo.robot.process", "--birth",
+                              str(birth), "--broker", broker.broker.url],
+                             env={**os.environ, "TMPDIR": str(scratch)},
+                             stderr=subprocess.PIPE, text=True)
+    try:
+        wait_for(lambda: list(scratch.glob("embevo-robot-1-*/**/*.so")) or
+                 robot.poll() is not None, timeout=120)
+        assert robot.poll() is None
+        robot.send_signal(signal.SIGTERM)
+        assert robot.wait(60) == 128 + signal.SIGTERM
+    finally:
+        if robot.poll() is None:
+            robot.kill()
+            robot.wait()
+    assert list(scratch.iterdir()) == [] and "Traceback" not in robot.stderr.read()
+
+
 @pytest.mark.parametrize("topic, payload", [
     ("embevo/robot/x/status", b'{"event": "mated"}'),
     ("embevo/robot/2/status", b"not json"),

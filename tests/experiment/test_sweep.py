@@ -18,10 +18,19 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from embevo.experiment import runfolder
 from embevo.experiment.config import load_config, parse_config
 from embevo.experiment.runner import Run
 from embevo.experiment.study import Study, grid_points, parse_grid
-from embevo.experiment.sweep import TASK_ROBOTS, batch_size, plan_tasks, task_replicates
+from embevo.experiment.sweep import (
+    TASK_PREFIX,
+    TASK_ROBOTS,
+    batch_size,
+    clear_dead_tasks,
+    plan_tasks,
+    task_folder,
+    task_replicates,
+)
 from embevo.monitor.compare import compare
 from embevo.monitor.store import STORE_NAME, Store
 from embevo.monitor.sweep_store import RECORD_TABLES, SWEEP_STORE_NAME, SweepStore
@@ -478,6 +487,28 @@ def test_a_task_of_large_populations_holds_few_replicates():
     assert task_replicates(20_000) == 1
     tasks = plan_tasks(2, 12, 2, most=[task_replicates(point.config.individuals)] * 2)
     assert [len(t.replicates) for t in tasks] == [1] * 24
+
+
+def test_a_dead_tasks_scratch_folder_is_removed_and_a_live_ones_kept(tmp_path, monkeypatch):
+    """A killed worker leaves its task's records in the temporary folder; the next task
+    removes them, but never a running task's folder (it holds its lock) or what is not a
+    task's."""
+    monkeypatch.setattr("tempfile.tempdir", str(tmp_path))
+    dead = tmp_path / f"{TASK_PREFIX}dead"
+    (dead / "run").mkdir(parents=True)
+    (dead / "run" / "records.sqlite").write_bytes(b"x" * 1000)
+    other = tmp_path / "someone-else"
+    other.mkdir()
+    with task_folder() as live:
+        assert live.parent == tmp_path and live.name.startswith(TASK_PREFIX)
+        assert not dead.exists() and other.exists()
+        (live / "run").mkdir()
+        assert clear_dead_tasks(tmp_path) == []
+        assert live.is_dir()
+        with pytest.raises(runfolder.FolderError):
+            runfolder.FolderLock(live)
+    assert not live.exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["someone-else"]
 
 
 def test_a_sweep_of_ten_thousand_robots_runs_its_replicates_one_a_task(tmp_path):

@@ -18,6 +18,7 @@ import contextlib
 import dataclasses
 import math
 import os
+import shutil
 import socket
 import tempfile
 import urllib.parse
@@ -37,6 +38,8 @@ from embevo.monitor.sweep_store import SWEEP_STORE_NAME, SweepStore
 SPEC_NAME = "sweep.toml"
 TASKS_PER_WORKER = 4
 """Tasks a worker gets on average: enough to keep every worker busy to the end."""
+TASK_PREFIX = "embevo-task-"
+"""How a task's scratch folder is named in the temporary folder (`task_folder`)."""
 RETRIES = 2
 """Times Dask re-runs a task that raised (a dead worker's tasks are re-run anyway)."""
 TASK_ROBOTS = 1_024
@@ -114,18 +117,56 @@ def run_task(config: dict, replicates: Sequence[int], threads: int | None = None
         import numba
 
         numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
-    with tempfile.TemporaryDirectory(prefix="embevo-task-") as tmp:
-        run = start_run(parse_config(config), Path(tmp) / "run", replicates=replicates)
+    with task_folder() as tmp:
+        run = start_run(parse_config(config), tmp / "run", replicates=replicates)
         try:
             run.run()
         finally:
             run.close()
-        store = Store.open_readonly(Path(tmp) / "run" / STORE_NAME)
+        store = Store.open_readonly(tmp / "run" / STORE_NAME)
         try:
             return {"robots": store.robot_rows(), "seasons": store.season_rows(),
                     "frames": store.frame_rows(), "trajectories": store.trajectory_rows()}
         finally:
             store.close()
+
+
+@contextlib.contextmanager
+def task_folder() -> Iterator[Path]:
+    """A scratch folder in the temporary folder for one task's run, locked while the task
+    lives. The folders of dead tasks (a worker killed, a sweep interrupted), which can
+    hold hundreds of megabytes of records, are removed first: nothing holds their lock."""
+    scratch = Path(tempfile.gettempdir())
+    clear_dead_tasks(scratch)
+    made = Path(tempfile.mkdtemp(prefix=f".{TASK_PREFIX}", dir=scratch))
+    lock = runfolder.FolderLock(made)
+    try:
+        folder = made.with_name(made.name[1:])  # locked before another task can see it
+        made.rename(folder)
+        made = folder
+        yield folder
+    finally:
+        shutil.rmtree(made, ignore_errors=True)
+        lock.release()
+
+
+def clear_dead_tasks(scratch: Path) -> list[Path]:
+    """Remove the task folders in `scratch` that are this user's and whose lock is free;
+    the folders removed."""
+    removed = []
+    for path in sorted(scratch.glob(f"{TASK_PREFIX}*")):
+        try:
+            if not path.is_dir() or path.is_symlink() or path.stat().st_uid != os.getuid():
+                continue
+            lock = runfolder.FolderLock(path)
+        except (runfolder.FolderError, OSError):
+            continue
+        try:
+            shutil.rmtree(path, ignore_errors=True)
+            removed.append(path)
+        finally:
+            lock.release()
+    return removed
 
 
 @dataclass(frozen=True)

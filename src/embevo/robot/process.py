@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import json
 import queue
+import signal
 import sys
 import tempfile
 import time
@@ -154,17 +155,23 @@ def live(birth: Birth, broker: Broker, epoch: float | None, time_scale: float,
                           epoch=epoch).open()
     body = BodyLink(birth.robot, broker).open()
     try:
+        robot = robot_from_birth(birth, radio)
+        if birth.controller != "c":
+            return run_robot(robot, radio, body, birth.fitness, birth.step_seconds)
         with tempfile.TemporaryDirectory(prefix=f"embevo-robot-{birth.robot}-") as builds:
-            robot = robot_from_birth(birth, radio)
-            compiled = None
-            if birth.controller == "c":
-                compiled = CompiledNavigation(birth.network, robot.navigation.connectivity,
-                                              birth.speeds_evolved, Path(builds))
+            compiled = CompiledNavigation(birth.network, robot.navigation.connectivity,
+                                          birth.speeds_evolved, Path(builds))
             return run_robot(robot, radio, body, birth.fitness, birth.step_seconds,
                              compiled=compiled)
     finally:
         body.close()
         radio.close()
+
+
+def _exit_on_terminate(signum: int, frame: object) -> None:
+    """SIGTERM (the driver stopping its children) as an exit, so that the robot's radio
+    links close and its C builds' folder is removed."""
+    raise SystemExit(128 + signum)
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -180,6 +187,7 @@ def main(argv: list[str] | None = None) -> None:
                         help="the radio on the broker's shared topic and the wall clock, "
                              "not on the world's air in lock-step")
     args = parser.parse_args(argv)
+    signal.signal(signal.SIGTERM, _exit_on_terminate)
     try:
         with open(args.birth, "rb") as file:
             birth = Birth.from_json(file.read())
