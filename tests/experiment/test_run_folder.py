@@ -206,13 +206,15 @@ def test_a_crafted_checkpoint_cannot_run_code(tmp_path):
     assert not marker.exists()
 
 
-def test_ctrl_c_keeps_the_finished_generations_and_resume_completes(tmp_path):
+@pytest.mark.parametrize("how", [signal.SIGINT, signal.SIGTERM])
+def test_ctrl_c_keeps_the_finished_generations_and_resume_completes(tmp_path, how):
+    """Ctrl-C, or SIGTERM as a kill or a job scheduler sends it."""
     path = config_file(tmp_path, 40)
     whole = tmp_path / "whole"
     assert embevo("run", path, "--out", whole).code == 0
     out = tmp_path / "out"
     process = run_in_background(path, out, 3, stderr=subprocess.PIPE, text=True)
-    process.send_signal(signal.SIGINT)
+    process.send_signal(how)
     _, err = process.communicate(timeout=120)
     assert process.returncode == 130, err
     assert f"embevo resume {out}" in err and "Traceback" not in err

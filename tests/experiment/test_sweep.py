@@ -216,8 +216,10 @@ def test_a_killed_worker_loses_nothing(tmp_path, dask_processes):
     assert_same_as_runs(out, spec, tmp_path)
 
 
-@pytest.mark.parametrize("how", [signal.SIGINT, signal.SIGKILL])
+@pytest.mark.parametrize("how", [signal.SIGINT, signal.SIGTERM, signal.SIGKILL])
 def test_an_interrupted_sweep_resumes_to_the_same_store(tmp_path, how):
+    """Ctrl-C and SIGTERM (a kill, a job scheduler) end the session noted as interrupted,
+    SIGKILL without a word; each resumes to the store of a sweep that ran through."""
     path = tiny(tmp_path, generations=4, seconds=4.0)
     args = ["sweep", str(path), "--replicates", "4", "--grid", RATES, "--workers", "1"]
     whole = tmp_path / "whole"
@@ -229,7 +231,7 @@ def test_an_interrupted_sweep_resumes_to_the_same_store(tmp_path, how):
     wait_for_tasks(out, sweep)
     sweep.send_signal(how)
     _, err = sweep.communicate(timeout=120)
-    if how == signal.SIGINT:
+    if how != signal.SIGKILL:
         assert sweep.returncode == 130, err
         assert f"embevo sweep --resume {out}" in err and "Traceback" not in err
     store = SweepStore.open_readonly(out / SWEEP_STORE_NAME)
@@ -246,7 +248,7 @@ def test_an_interrupted_sweep_resumes_to_the_same_store(tmp_path, how):
     assert sweep_records(out) == sweep_records(whole)
     sessions = json.loads((out / "run.json").read_text())["sessions"]
     assert sessions[-1]["outcome"] == "finished"
-    if how == signal.SIGINT:
+    if how != signal.SIGKILL:
         assert sessions[0]["outcome"] == "interrupted"
 
 

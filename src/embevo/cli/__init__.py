@@ -3,13 +3,15 @@ commands (`running`, `sweeping`, `process_commands`, `reporting`, `showing`,
 `firmware_command`), sharing `common`'s app, failure and log and `progress`'s bars.
 
 Every error a user can cause ends with exit code 2 and one line naming what is wrong;
-Ctrl-C exits with 130, keeping every finished generation.
+Ctrl-C (or SIGTERM) exits with 130, keeping every finished generation.
 """
 
 from __future__ import annotations
 
 import importlib
+import signal
 import sys
+import threading
 from collections.abc import Sequence
 
 import typer
@@ -34,9 +36,18 @@ click_exceptions = importlib.import_module(typer.BadParameter.__module__)
 before), found through typer's public BadParameter: a usage error is caught as such."""
 
 
+def _terminated(signum: int, frame: object) -> None:
+    """SIGTERM (`kill`, a job scheduler's stop) taken as Ctrl-C: the run or sweep notes
+    how its session ended and keeps what it finished."""
+    raise KeyboardInterrupt
+
+
 def main(argv: Sequence[str] | None = None) -> None:
     """Console-script entry point; exits with the command's code (2 for a user error,
-    130 for Ctrl-C)."""
+    130 for Ctrl-C or SIGTERM)."""
+    if threading.current_thread() is threading.main_thread() and \
+            signal.getsignal(signal.SIGTERM) is signal.SIG_DFL:
+        signal.signal(signal.SIGTERM, _terminated)
     try:
         code = app(args=list(sys.argv[1:] if argv is None else argv), prog_name="embevo",
                    standalone_mode=False)
