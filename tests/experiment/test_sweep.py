@@ -473,8 +473,8 @@ def test_the_reproduction_study_is_valid():
 def test_a_task_holds_no_more_replicates_than_fit_one_world():
     tasks = plan_tasks(points=2, replicates=3, workers=1, most=[1, 8])
     assert batch_size(2, 3, 1) == 2
-    assert [(t.point, t.replicates) for t in tasks] == [(0, (0,)), (0, (1,)), (0, (2,)),
-                                                        (1, (0, 1)), (1, (2,))]
+    assert [(t.point, t.replicates) for t in tasks] == [(0, (0,)), (1, (0, 1)), (0, (1,)),
+                                                        (1, (2,)), (0, (2,))]
 
 
 def test_a_task_of_large_populations_holds_few_replicates():
@@ -489,6 +489,7 @@ def test_a_task_of_large_populations_holds_few_replicates():
     assert task_replicates(20_000) == 1
     tasks = plan_tasks(2, 12, 2, most=[task_replicates(point.config.individuals)] * 2)
     assert [len(t.replicates) for t in tasks] == [1] * 24
+    assert [t.point for t in tasks[:4]] == [0, 1, 0, 1]  # the points in turn
 
 
 def test_a_dead_tasks_scratch_folder_is_removed_and_a_live_ones_kept(tmp_path, monkeypatch):

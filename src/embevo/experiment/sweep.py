@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import itertools
 import math
 import os
 import shutil
@@ -98,16 +99,19 @@ def task_replicates(robots: int) -> int:
 def plan_tasks(points: int, replicates: int, workers: int,
                recorded: set[tuple[int, int]] = frozenset(),
                most: Sequence[int] | None = None) -> list[Task]:
-    """The tasks of a sweep still to run, grid point after grid point: the replicates not
-    in `recorded` (point, replicate), batched for `workers`, at most most[p] replicates a
-    task of point p (`task_replicates`)."""
+    """The tasks of a sweep still to run: the replicates not in `recorded` (point,
+    replicate), batched for `workers`, at most most[p] replicates a task of point p
+    (`task_replicates`), taking the grid points in turn (each point's first batch, then
+    each one's second...), so that a sweep stopped half-way holds about as many
+    replicates of every point."""
     size = batch_size(points, replicates, workers)
-    tasks = []
+    by_point = []
     for p in range(points):
         cut = min(size, most[p]) if most else size
         ids = [b for b in range(replicates) if (p, b) not in recorded]
-        tasks += [Task(p, tuple(ids[i:i + cut])) for i in range(0, len(ids), cut)]
-    return tasks
+        by_point.append([Task(p, tuple(ids[i:i + cut])) for i in range(0, len(ids), cut)])
+    return [task for turn in itertools.zip_longest(*by_point) for task in turn
+            if task is not None]
 
 
 def run_task(config: dict, replicates: Sequence[int], threads: int | None = None) -> dict:
