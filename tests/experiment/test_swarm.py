@@ -118,3 +118,82 @@ def test_the_swarm_study_and_its_analysis_agree_with_the_records(tmp_path):
             assert (kept == 0) == row["kept (heard no call) %"].startswith("0 ")
     finally:
         db.close()
+
+
+def isolation_module():
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[2] / "studies" / "analyse_isolation.py"
+    spec = importlib.util.spec_from_file_location("analyse_isolation", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_isolation_by_distance_counts_each_pair_in_its_band():
+    """Four robots: two alike side by side, one 3 m off, one 20 m off; the share of
+    bits each pair differs in, averaged per band of distance apart."""
+    import numpy as np
+
+    isolation = isolation_module()
+    bits = np.array([[0, 0, 0, 0], [0, 0, 0, 1], [1, 1, 0, 0], [1, 1, 1, 1]], dtype=np.uint8)
+    places = np.array([[0.0, 0.0], [0.5, 0.0], [3.0, 0.0], [0.0, 20.0]])
+    everyone, by_band, pairs = isolation.differing_by_distance(bits, places)
+    # pairs: 01 0.5 m 1/4; 02 3 m 2/4; 12 2.5 m 3/4; 03 20 m 4/4; 13 ~20 m 3/4; 23 ~20.2 m 2/4
+    assert isolation.BANDS == (0.0, 1.0, 2.0, 4.0, 8.0, 16.0)
+    assert pairs.tolist() == [1, 0, 2, 0, 0, 3]
+    assert everyone == pytest.approx((1 + 2 + 3 + 4 + 3 + 2) / 24)
+    assert by_band[0] == pytest.approx(0.25) and by_band[2] == pytest.approx(5 / 8)
+    assert by_band[5] == pytest.approx(9 / 12)
+    assert np.isnan(by_band[1]) and np.isnan(by_band[3])
+
+
+def test_the_isolation_analysis_reads_replicate_0s_places_and_chromosomes(tmp_path):
+    """studies/swarms-6.toml made small: a row per protocol and generation shown, random
+    chromosomes differing in about half their bits in the first generation, and the
+    last generation's share over all pairs what the records' chromosomes give."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    import numpy as np
+
+    from embevo.genome import ChromosomeLayout
+    from tests.kits.commands import markdown_tables
+
+    root = Path(__file__).resolve().parents[2]
+    out = tmp_path / "sweep"
+    done = embevo("sweep", root / "studies" / "swarms-6.toml", "--replicates", "1",
+                  "--generations", "3", "--grid", "season.seconds=5.0", "--workers", "1",
+                  "--out", out)
+    assert done.code == 0, done.err
+    figure = tmp_path / "isolation.png"
+    printed = subprocess.run([sys.executable, root / "studies" / "analyse_isolation.py", out,
+                              "--figure", figure], capture_output=True, text=True,
+                             check=True).stdout
+    assert figure.read_bytes()[:4] == b"\x89PNG"
+    (rows,) = markdown_tables(printed)
+    assert [(r["protocol"], r["generation"]) for r in rows] == [
+        (p, g) for p in ("chapter", "gossip", "neighbourhood") for g in ("1", "3")]
+    assert all(35 < float(r["all pairs"]) < 65 for r in rows if r["generation"] == "1")
+    config = load_config("exp3")
+    evolvable = ChromosomeLayout(config.network.groups * config.network.neurons
+                                 * 2 ** config.network.inputs).evolvable_mask(
+        config.evolution.regions)
+    db = sqlite3.connect(f"file:{out / 'sweep.sqlite'}?mode=ro", uri=True)
+    try:
+        points = dict(db.execute("SELECT label, point FROM points").fetchall())
+        for row in rows:
+            if row["generation"] != "3":
+                continue
+            point = points[f"exp3 [{row['protocol']}] season.seconds=5.0"]
+            blobs = db.execute("SELECT chromosome FROM robots WHERE point = ? AND "
+                               "replicate = 0 AND generation = 2 ORDER BY robot",
+                               (point,)).fetchall()
+            bits = np.array([np.frombuffer(b, dtype=np.uint8) for (b,) in blobs])[:, evolvable]
+            share = np.mean([(bits[i] != bits[j]).mean() for i in range(6)
+                             for j in range(i + 1, 6)])
+            assert float(row["all pairs"]) == pytest.approx(100 * share, abs=0.05)
+    finally:
+        db.close()
