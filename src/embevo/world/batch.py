@@ -201,7 +201,10 @@ class BatchWorld:
             *shape, spec.neurons, spec.bits_per_neuron)
         self._connectivity = np.array(connectivity, order="C")
         self._groups = spec.groups
-        self.tables = np.full((*shape, CODE_COUNT), UNSEEN, dtype=np.uint8)
+        if self.tables.shape == (*shape, CODE_COUNT):  # 64 kB a robot: refilled, not remade
+            self.tables.fill(UNSEEN)
+        else:
+            self.tables = np.full((*shape, CODE_COUNT), UNSEEN, dtype=np.uint8)
 
     def speeds(self) -> np.ndarray:
         """(B, R, 3) wheel velocities: Fast, Medium, rescue speed (m/s)."""
