@@ -27,6 +27,8 @@ import numpy as np
 
 from embevo.cli.reporting import print_table
 from embevo.genome import ChromosomeLayout
+from embevo.monitor.report_rows import median_iqr as median_iqr_text
+from embevo.monitor.stats import median_iqr
 from embevo.monitor.store import bytes_to_arrays
 from embevo.monitor.sweep_store import SWEEP_STORE_NAME, SweepStore
 
@@ -36,6 +38,17 @@ SHOWN = (1, 60)
 """Generations (1-based) shown, with the last."""
 MOST_ROBOTS = 2_000
 """Robots compared at most (a seeded sample of larger populations: pairs grow as N^2)."""
+
+
+def fmt(values: np.ndarray) -> str:
+    """Median [IQR] in %, of the replicates that have pairs in the band ("-" if none)."""
+    return median_iqr_text(median_iqr(100 * values), 1)
+
+
+def median_text(values: np.ndarray) -> str:
+    """The median in % of the replicates that have pairs in the band ("-" if none)."""
+    finite = values[np.isfinite(values)]
+    return f"{100 * np.median(finite):.1f}" if finite.size else "-"
 
 
 def band_labels() -> list[str]:
@@ -59,60 +72,70 @@ def differing_by_distance(bits: np.ndarray, places: np.ndarray
         return float(share.mean()), sums / pairs, pairs
 
 
-def season_picture(sweep: SweepStore, point: int, generation: int
+def season_picture(sweep: SweepStore, point: int, replicate: int, generation: int
                    ) -> tuple[np.ndarray, np.ndarray] | None:
-    """Replicate 0's chromosomes of working season `generation` (0-based) and the places
-    where the robots stood at its end; None if the season was not recorded."""
-    rows = sweep.query("SELECT data FROM trajectories WHERE point = ? AND replicate = 0 AND "
-                       "generation = ?", (point, generation))
+    """A replicate's chromosomes of working season `generation` (0-based) and the places
+    where its robots stood at its end; None if the season was not recorded."""
+    rows = sweep.query("SELECT data FROM trajectories WHERE point = ? AND replicate = ? AND "
+                       "generation = ?", (point, replicate, generation))
     if not rows:
         return None
     places = bytes_to_arrays(bytes(rows[0][0]))["pose"][-1, :, :2]
-    blobs = sweep.query("SELECT chromosome FROM robots WHERE point = ? AND replicate = 0 "
-                        "AND generation = ? ORDER BY robot", (point, generation))
+    blobs = sweep.query("SELECT chromosome FROM robots WHERE point = ? AND replicate = ? "
+                        "AND generation = ? ORDER BY robot", (point, replicate, generation))
     bits = np.frombuffer(b"".join(b for (b,) in blobs), dtype=np.uint8).reshape(len(blobs), -1)
     return bits, places
 
 
-def point_isolation(sweep: SweepStore, point: int) -> list[tuple[int, float, np.ndarray]]:
-    """(generation, share over all pairs, share per band) at the generations shown; empty
-    if replicate 0's seasons were not recorded."""
+def point_isolation(sweep: SweepStore, point: int) -> dict[int, list[np.ndarray]]:
+    """By generation shown: for each replicate whose seasons were recorded, the share over
+    all pairs followed by the share per band (`BANDS`); empty if none was recorded."""
     config = sweep.view(point).config_data()
     n = config["network"]
     evolvable = ChromosomeLayout(n["groups"] * n["neurons"] * 2 ** n["inputs"]
                                  ).evolvable_mask(config["evolution"]["regions"])
-    last = sweep.query("SELECT max(generation) FROM robots WHERE point = ? AND replicate = 0",
-                       (point,))[0][0]
-    found: list[tuple[int, float, np.ndarray]] = []
-    if last is None:
-        return found
-    for g in sorted({*(g for g in SHOWN if g <= last), last + 1}):
-        picture = season_picture(sweep, point, g - 1)
-        if picture is None:
-            continue
-        bits, places = picture
-        if len(bits) > MOST_ROBOTS:
-            keep = np.sort(np.random.default_rng(g).choice(len(bits), MOST_ROBOTS,
-                                                            replace=False))
-            bits, places = bits[keep], places[keep]
-        everyone, by_band, _ = differing_by_distance(bits[:, evolvable], places)
-        found.append((g, everyone, by_band))
+    found: dict[int, list[np.ndarray]] = {}
+    recorded = sweep.query("SELECT replicate, max(generation) FROM trajectories WHERE "
+                           "point = ? GROUP BY replicate ORDER BY replicate", (point,))
+    for replicate, last in recorded:
+        for g in sorted({*(g for g in SHOWN if g <= last), last + 1}):
+            picture = season_picture(sweep, point, replicate, g - 1)
+            if picture is None:
+                continue
+            bits, places = picture
+            if len(bits) > MOST_ROBOTS:
+                keep = np.sort(np.random.default_rng(g).choice(len(bits), MOST_ROBOTS,
+                                                                replace=False))
+                bits, places = bits[keep], places[keep]
+            everyone, by_band, _ = differing_by_distance(bits[:, evolvable], places)
+            found.setdefault(g, []).append(np.array([everyone, *by_band]))
     return found
+
+
+def nearer_alike(shares: list[np.ndarray]) -> str:
+    """In how many replicates pairs less than 1 m apart differ in fewer bits than the
+    pairs of the farthest band (the farthest that every replicate has pairs in)."""
+    farthest = max(i for i in range(1, len(BANDS) + 1)
+                   if all(not np.isnan(s[i]) for s in shares))
+    return f"{sum(bool(s[1] < s[farthest]) for s in shares)}/{len(shares)}"
 
 
 def draw(found: dict, path: Path) -> None:
     """The share of evolvable bits two robots differ in, by distance apart, at the last
-    generation: one line per size and protocol."""
+    generation: one line per size and protocol (median over replicates)."""
     from embevo.monitor.plots import new_figure
 
     figure = new_figure(6, 3.8)
     axes = figure.subplots()
     middles = [0.5 * (lo + hi) for lo, hi in pairwise(BANDS)] + [2 * BANDS[-1]]
-    for (robots, protocol), rows in found.items():
-        _, _, by_band = rows[-1]
+    for (robots, protocol), by_generation in found.items():
+        last = max(by_generation)
+        shares = np.array(by_generation[last])
         style = {"chapter": "o-", "neighbourhood": "s--", "gossip": "^:"}[protocol]
-        axes.plot(middles, 100 * by_band, style, lw=1.2, ms=4,
-                  label=f"N = {robots}, {protocol} (generation {rows[-1][0]})")
+        medians = [np.median(c[np.isfinite(c)]) if np.isfinite(c).any() else np.nan
+                   for c in shares[:, 1:].T]
+        axes.plot(middles, 100 * np.array(medians), style, lw=1.2, ms=4,
+                  label=f"N = {robots}, {protocol} ({len(shares)} reps, generation {last})")
     axes.set(xscale="log", xlabel="distance apart at the season's end (m, band middles)",
              ylabel="evolvable bits that differ (%)", title="isolation by distance")
     axes.grid(alpha=0.3)
@@ -126,7 +149,7 @@ def main() -> None:
     parser.add_argument("sweeps", type=Path, nargs="+")
     parser.add_argument("--figure", type=Path, help="Also draw the figure into this PNG.")
     arguments = parser.parse_args()
-    found = {}
+    found: dict[tuple[int, str], dict[int, list[np.ndarray]]] = {}
     for folder in arguments.sweeps:
         sweep = SweepStore.open_readonly(folder / SWEEP_STORE_NAME)
         try:
@@ -136,13 +159,19 @@ def main() -> None:
                     found[(p.config["population"]["robots"], p.config["mating"]["protocol"])] = rows
         finally:
             sweep.close()
-    print("Replicate 0: evolvable bits (%) in which two robots differ, over all pairs and "
-          "by distance apart at the end of the working season\n")
-    rows = [[str(robots), protocol, str(g), f"{100 * everyone:.1f}",
-             *("-" if np.isnan(v) else f"{100 * v:.1f}" for v in by_band)]
-            for (robots, protocol), found_rows in sorted(found.items())
-            for g, everyone, by_band in found_rows]
-    print_table(["N", "protocol", "generation", "all pairs", *band_labels()], rows, True, "")
+    print("Evolvable bits (%) in which two robots differ, over all pairs and by distance "
+          "apart at the end of the working season: over all pairs median [IQR] over the "
+          "replicates whose seasons were recorded, by distance the median; 'near alike': "
+          "replicates in which pairs under 1 m apart differ less than the farthest pairs\n")
+    rows = []
+    for (robots, protocol), by_generation in sorted(found.items()):
+        for g, shares in sorted(by_generation.items()):
+            columns = np.array(shares).T
+            rows.append([str(robots), protocol, str(len(shares)), str(g),
+                         fmt(columns[0]), *(median_text(c) for c in columns[1:]),
+                         nearer_alike(shares)])
+    print_table(["N", "protocol", "reps", "generation", "all pairs", *band_labels(),
+                 "near alike"], rows, True, "")
     if arguments.figure:
         draw(found, arguments.figure)
 

@@ -176,7 +176,9 @@ def test_the_isolation_analysis_reads_replicate_0s_places_and_chromosomes(tmp_pa
     (rows,) = markdown_tables(printed)
     assert [(r["protocol"], r["generation"]) for r in rows] == [
         (p, g) for p in ("chapter", "gossip", "neighbourhood") for g in ("1", "3")]
-    assert all(35 < float(r["all pairs"]) < 65 for r in rows if r["generation"] == "1")
+    assert {r["reps"] for r in rows} == {"1"}
+    assert all(35 < float(r["all pairs"].split()[0]) < 65 for r in rows
+               if r["generation"] == "1")
     config = load_config("exp3")
     evolvable = ChromosomeLayout(config.network.groups * config.network.neurons
                                  * 2 ** config.network.inputs).evolvable_mask(
@@ -194,6 +196,21 @@ def test_the_isolation_analysis_reads_replicate_0s_places_and_chromosomes(tmp_pa
             bits = np.array([np.frombuffer(b, dtype=np.uint8) for (b,) in blobs])[:, evolvable]
             share = np.mean([(bits[i] != bits[j]).mean() for i in range(6)
                              for j in range(i + 1, 6)])
-            assert float(row["all pairs"]) == pytest.approx(100 * share, abs=0.05)
+            assert float(row["all pairs"].split()[0]) == pytest.approx(100 * share, abs=0.05)
     finally:
         db.close()
+
+
+def test_near_alike_counts_replicates_against_the_farthest_band_all_of_them_reach():
+    import numpy as np
+
+    isolation = isolation_module()
+    nan = float("nan")
+    # all pairs, then the bands 0-1, 1-2, 2-4, 4-8, 8-16, >= 16 m
+    shares = [np.array([0.3, 0.1, 0.2, 0.3, 0.4, 0.5, nan]),
+              np.array([0.3, 0.4, 0.2, 0.3, 0.4, 0.3, 0.9]),
+              np.array([0.3, 0.2, 0.2, 0.3, 0.4, 0.3, 0.1])]
+    assert isolation.nearer_alike(shares) == "2/3"  # against 8-16 m: 0.1 < 0.5, 0.4 > 0.3
+    assert isolation.nearer_alike(shares[1:]) == "1/2"  # against >= 16 m
+    assert isolation.median_text(np.array([0.1, nan, 0.3])) == "20.0"
+    assert isolation.median_text(np.array([nan])) == "-"
