@@ -216,10 +216,11 @@ def test_a_killed_worker_loses_nothing(tmp_path, dask_processes):
     assert_same_as_runs(out, spec, tmp_path)
 
 
-@pytest.mark.parametrize("how", [signal.SIGINT, signal.SIGTERM, signal.SIGKILL])
+@pytest.mark.parametrize("how", [signal.SIGINT, signal.SIGKILL])
 def test_an_interrupted_sweep_resumes_to_the_same_store(tmp_path, how):
-    """Ctrl-C and SIGTERM (a kill, a job scheduler) end the session noted as interrupted,
-    SIGKILL without a word; each resumes to the store of a sweep that ran through."""
+    """Ctrl-C ends the session noted as interrupted (SIGTERM is taken as Ctrl-C by every
+    command: tests/experiment/test_run_folder.py), SIGKILL without a word; each resumes
+    to the store of a sweep that ran through."""
     path = tiny(tmp_path, generations=4, seconds=4.0)
     args = ["sweep", str(path), "--replicates", "4", "--grid", RATES, "--workers", "1"]
     whole = tmp_path / "whole"
