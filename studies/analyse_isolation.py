@@ -24,6 +24,7 @@ from itertools import pairwise
 from pathlib import Path
 
 import numpy as np
+from scipy.stats import binomtest
 
 from embevo.cli.reporting import print_table
 from embevo.genome import ChromosomeLayout
@@ -114,10 +115,15 @@ def point_isolation(sweep: SweepStore, point: int) -> dict[int, list[np.ndarray]
 
 def nearer_alike(shares: list[np.ndarray]) -> str:
     """In how many replicates pairs less than 1 m apart differ in fewer bits than the
-    pairs of the farthest band (the farthest that every replicate has pairs in)."""
+    pairs of the farthest band (the farthest that every replicate has pairs in), with the
+    two-sided sign test's p (scipy's binomial test against one half)."""
     farthest = max(i for i in range(1, len(BANDS) + 1)
                    if all(not np.isnan(s[i]) for s in shares))
-    return f"{sum(bool(s[1] < s[farthest]) for s in shares)}/{len(shares)}"
+    nearer = sum(bool(s[1] < s[farthest]) for s in shares)
+    if len(shares) < 2:
+        return f"{nearer}/{len(shares)}"
+    p = binomtest(nearer, len(shares)).pvalue
+    return f"{nearer}/{len(shares)} (p = {p:.2g})"
 
 
 def draw(found: dict, path: Path) -> None:
@@ -135,7 +141,8 @@ def draw(found: dict, path: Path) -> None:
         medians = [np.median(c[np.isfinite(c)]) if np.isfinite(c).any() else np.nan
                    for c in shares[:, 1:].T]
         axes.plot(middles, 100 * np.array(medians), style, lw=1.2, ms=4,
-                  label=f"N = {robots}, {protocol} ({len(shares)} reps, generation {last})")
+                  label=f"N = {robots}, {protocol} ({len(shares)} replicate"
+                        f"{'' if len(shares) == 1 else 's'}, generation {last})")
     axes.set(xscale="log", xlabel="distance apart at the season's end (m, band middles)",
              ylabel="evolvable bits that differ (%)", title="isolation by distance")
     axes.grid(alpha=0.3)
@@ -162,7 +169,8 @@ def main() -> None:
     print("Evolvable bits (%) in which two robots differ, over all pairs and by distance "
           "apart at the end of the working season: over all pairs median [IQR] over the "
           "replicates whose seasons were recorded, by distance the median; 'near alike': "
-          "replicates in which pairs under 1 m apart differ less than the farthest pairs\n")
+          "replicates in which pairs under 1 m apart differ less than the farthest pairs "
+          "(two-sided sign test p)\n")
     rows = []
     for (robots, protocol), by_generation in sorted(found.items()):
         for g, shares in sorted(by_generation.items()):

@@ -210,7 +210,10 @@ def test_near_alike_counts_replicates_against_the_farthest_band_all_of_them_reac
     shares = [np.array([0.3, 0.1, 0.2, 0.3, 0.4, 0.5, nan]),
               np.array([0.3, 0.4, 0.2, 0.3, 0.4, 0.3, 0.9]),
               np.array([0.3, 0.2, 0.2, 0.3, 0.4, 0.3, 0.1])]
-    assert isolation.nearer_alike(shares) == "2/3"  # against 8-16 m: 0.1 < 0.5, 0.4 > 0.3
-    assert isolation.nearer_alike(shares[1:]) == "1/2"  # against >= 16 m
+    # against 8-16 m: 0.1 < 0.5, 0.4 > 0.3, 0.2 < 0.3; sign test p = 1 for 2 of 3
+    assert isolation.nearer_alike(shares) == "2/3 (p = 1)"
+    assert isolation.nearer_alike(shares[1:]) == "1/2 (p = 1)"  # against >= 16 m
+    assert isolation.nearer_alike([shares[0]] * 10) == "10/10 (p = 0.002)"
+    assert isolation.nearer_alike(shares[:1]) == "1/1"
     assert isolation.median_text(np.array([0.1, nan, 0.3])) == "20.0"
     assert isolation.median_text(np.array([nan])) == "-"
