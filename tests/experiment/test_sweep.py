@@ -471,6 +471,25 @@ def test_the_reproduction_study_is_valid():
     assert {p.config.experiment.replicates for p in points} == {30}
 
 
+def test_every_shipped_study_is_valid():
+    """Each study file in studies/ builds its grid points; the isolation studies are
+    their swarm studies' variants with more replicates' seasons recorded."""
+    from embevo.experiment.study import load_study
+
+    studies = Path(__file__).resolve().parents[2] / "studies"
+    points = {path.stem: grid_points(load_study(path)) for path in studies.glob("*.toml")}
+    assert {"reproduction", "swarms-96", "swarms-1014", "isolation-96", "isolation-1014"} \
+        <= set(points)
+    for isolation, swarms, recorded in (("isolation-96", "swarms-96", 10),
+                                        ("isolation-1014", "swarms-1014", 5)):
+        for mine, theirs in zip(points[isolation], points[swarms], strict=True):
+            a, b = mine.config.model_dump(), theirs.config.model_dump()
+            assert a["record"]["trajectory_replicates"] == list(range(recorded))
+            assert a["mating"] == b["mating"] and a["radio"] == b["radio"]
+            assert a["population"] == b["population"] and a["world"] == b["world"]
+            assert a["navigation"] == b["navigation"] and a["season"] == b["season"]
+
+
 def test_a_task_holds_no_more_replicates_than_fit_one_world():
     tasks = plan_tasks(points=2, replicates=3, workers=1, most=[1, 8])
     assert batch_size(2, 3, 1) == 2
