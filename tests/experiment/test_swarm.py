@@ -5,6 +5,7 @@ it, and its records stay within their stated size."""
 from __future__ import annotations
 
 import sqlite3
+from pathlib import Path
 
 import pytest
 
@@ -82,21 +83,31 @@ def test_a_swarm_generation_stays_within_its_stated_record_size(through):
         assert robots + frames[g] < RECORD_BYTES
 
 
-def test_the_swarm_study_and_its_analysis_agree_with_the_records(tmp_path):
-    """studies/swarms-6.toml made small: the analysis prints a row per protocol, and what
-    it says of kept robots and collided frames is what the records hold."""
-    import subprocess
-    import sys
-    from pathlib import Path
+ROOT = Path(__file__).resolve().parents[2]
 
-    from tests.kits.commands import markdown_tables
 
-    root = Path(__file__).resolve().parents[2]
-    out = tmp_path / "sweep"
-    done = embevo("sweep", root / "studies" / "swarms-6.toml", "--replicates", "2",
+@pytest.fixture(scope="module")
+def small_swarm_sweep(tmp_path_factory) -> Path:
+    """studies/swarms-6.toml made small: 2 replicates of 3 generations of 5 s seasons
+    (replicate 0's seasons recorded, as the preset records them)."""
+    out = tmp_path_factory.mktemp("swarms") / "sweep"
+    done = embevo("sweep", ROOT / "studies" / "swarms-6.toml", "--replicates", "2",
                   "--generations", "3", "--grid", "season.seconds=5.0", "--workers", "1",
                   "--out", out)
     assert done.code == 0, done.err
+    return out
+
+
+def test_the_swarm_study_and_its_analysis_agree_with_the_records(tmp_path,
+                                                                  small_swarm_sweep):
+    """The analysis prints a row per protocol, and what it says of kept robots and
+    collided frames is what the records hold."""
+    import subprocess
+    import sys
+
+    from tests.kits.commands import markdown_tables
+
+    root, out = ROOT, small_swarm_sweep
     figure = tmp_path / "swarms.png"
     printed = subprocess.run([sys.executable, root / "studies" / "analyse_swarms.py", out,
                               "--figure", figure], capture_output=True, text=True,
@@ -149,25 +160,21 @@ def test_isolation_by_distance_counts_each_pair_in_its_band():
     assert np.isnan(by_band[1]) and np.isnan(by_band[3])
 
 
-def test_the_isolation_analysis_reads_replicate_0s_places_and_chromosomes(tmp_path):
-    """studies/swarms-6.toml made small: a row per protocol and generation shown, random
-    chromosomes differing in about half their bits in the first generation, and the
-    last generation's share over all pairs what the records' chromosomes give."""
+def test_the_isolation_analysis_reads_replicate_0s_places_and_chromosomes(
+        tmp_path, small_swarm_sweep):
+    """Only replicate 0's seasons are recorded: a row per protocol and generation shown
+    from that replicate, random chromosomes differing in about half their bits in the
+    first generation, and the last generation's share over all pairs what the records'
+    chromosomes give."""
     import subprocess
     import sys
-    from pathlib import Path
 
     import numpy as np
 
     from embevo.genome import ChromosomeLayout
     from tests.kits.commands import markdown_tables
 
-    root = Path(__file__).resolve().parents[2]
-    out = tmp_path / "sweep"
-    done = embevo("sweep", root / "studies" / "swarms-6.toml", "--replicates", "1",
-                  "--generations", "3", "--grid", "season.seconds=5.0", "--workers", "1",
-                  "--out", out)
-    assert done.code == 0, done.err
+    root, out = ROOT, small_swarm_sweep
     figure = tmp_path / "isolation.png"
     printed = subprocess.run([sys.executable, root / "studies" / "analyse_isolation.py", out,
                               "--figure", figure], capture_output=True, text=True,
