@@ -240,8 +240,11 @@ def test_a_robot_process_stopped_by_sigterm_removes_its_c_builds(tmp_path, broke
                              env={**os.environ, "TMPDIR": str(scratch)},
                              stderr=subprocess.PIPE, text=True)
     try:
-        wait_for(lambda: list(scratch.glob("embevo-robot-1-*/**/*.so")) or
-                 robot.poll() is not None, timeout=120)
+        def built() -> bool:  # gcc's own temporary files gone: the build is over
+            return bool(list(scratch.glob("embevo-robot-1-*/**/*.so"))) and all(
+                p.name.startswith("embevo-robot-1-") for p in scratch.iterdir())
+
+        wait_for(lambda: built() or robot.poll() is not None, timeout=120)
         assert robot.poll() is None
         robot.send_signal(signal.SIGTERM)
         assert robot.wait(60) == 128 + signal.SIGTERM

@@ -216,7 +216,7 @@ def test_ctrl_c_keeps_the_finished_generations_and_resume_completes(tmp_path, ho
     process = run_in_background(path, out, 3, stderr=subprocess.PIPE, text=True)
     process.send_signal(how)
     _, err = process.communicate(timeout=120)
-    assert process.returncode == 130, err
+    assert process.returncode == 128 + how, err
     assert f"embevo resume {out}" in err and "Traceback" not in err
     assert 3 <= generations_done(out) < 40
     assert json.loads((out / "run.json").read_text())["sessions"][0]["outcome"] == "interrupted"

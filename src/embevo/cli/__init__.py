@@ -3,7 +3,8 @@ commands (`running`, `sweeping`, `process_commands`, `reporting`, `showing`,
 `firmware_command`), sharing `common`'s app, failure and log and `progress`'s bars.
 
 Every error a user can cause ends with exit code 2 and one line naming what is wrong;
-Ctrl-C (or SIGTERM) exits with 130, keeping every finished generation.
+Ctrl-C exits with 130 (SIGTERM, taken as Ctrl-C, with 143), keeping every finished
+generation.
 """
 
 from __future__ import annotations
@@ -36,15 +37,20 @@ click_exceptions = importlib.import_module(typer.BadParameter.__module__)
 before), found through typer's public BadParameter: a usage error is caught as such."""
 
 
+_TERMINATED: list[int] = []
+"""The SIGTERM received, if one was."""
+
+
 def _terminated(signum: int, frame: object) -> None:
     """SIGTERM (`kill`, a job scheduler's stop) taken as Ctrl-C: the run or sweep notes
-    how its session ended and keeps what it finished."""
+    how its session ended and keeps what it finished; the exit code is then 143."""
+    _TERMINATED.append(signum)
     raise KeyboardInterrupt
 
 
 def main(argv: Sequence[str] | None = None) -> None:
     """Console-script entry point; exits with the command's code (2 for a user error,
-    130 for Ctrl-C or SIGTERM)."""
+    130 for Ctrl-C, 143 for SIGTERM)."""
     if threading.current_thread() is threading.main_thread() and \
             signal.getsignal(signal.SIGTERM) is signal.SIG_DFL:
         signal.signal(signal.SIGTERM, _terminated)
@@ -62,4 +68,5 @@ def main(argv: Sequence[str] | None = None) -> None:
     except (typer.Abort, KeyboardInterrupt):
         typer.echo("interrupted", err=True)
         code = 130
-    sys.exit(code if isinstance(code, int) else 0)
+    code = code if isinstance(code, int) else 0
+    sys.exit(128 + _TERMINATED[0] if code == 130 and _TERMINATED else code)

@@ -158,7 +158,8 @@ def live(birth: Birth, broker: Broker, epoch: float | None, time_scale: float,
         robot = robot_from_birth(birth, radio)
         if birth.controller != "c":
             return run_robot(robot, radio, body, birth.fitness, birth.step_seconds)
-        with tempfile.TemporaryDirectory(prefix=f"embevo-robot-{birth.robot}-") as builds:
+        with tempfile.TemporaryDirectory(prefix=f"embevo-robot-{birth.robot}-",
+                                         ignore_cleanup_errors=True) as builds:
             compiled = CompiledNavigation(birth.network, robot.navigation.connectivity,
                                           birth.speeds_evolved, Path(builds))
             return run_robot(robot, radio, body, birth.fitness, birth.step_seconds,
