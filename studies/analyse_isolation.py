@@ -146,7 +146,7 @@ def draw(found: dict, path: Path) -> None:
     axes.set(xscale="log", xlabel="distance apart at the season's end (m, band middles)",
              ylabel="evolvable bits that differ (%)", title="isolation by distance")
     axes.grid(alpha=0.3)
-    axes.legend(fontsize=7)
+    axes.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2)
     path.parent.mkdir(parents=True, exist_ok=True)
     figure.savefig(path, bbox_inches="tight")
 
