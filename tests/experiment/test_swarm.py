@@ -224,3 +224,34 @@ def test_near_alike_counts_replicates_against_the_farthest_band_all_of_them_reac
     assert isolation.nearer_alike(shares[:1]) == "1/1"
     assert isolation.median_text(np.array([0.1, nan, 0.3])) == "20.0"
     assert isolation.median_text(np.array([nan])) == "-"
+
+
+def test_a_population_larger_than_the_most_compared_is_sampled(small_swarm_sweep, monkeypatch):
+    """Pairs grow as N^2: beyond MOST_ROBOTS robots a seeded sample is compared, the
+    share over all its pairs that of some MOST_ROBOTS of the robots."""
+    from itertools import combinations
+
+    import numpy as np
+
+    from embevo.genome import ChromosomeLayout
+    from embevo.monitor.sweep_store import SWEEP_STORE_NAME, SweepStore
+
+    isolation = isolation_module()
+    monkeypatch.setattr(isolation, "MOST_ROBOTS", 4)
+    config = load_config("exp3")
+    evolvable = ChromosomeLayout(config.network.groups * config.network.neurons
+                                 * 2 ** config.network.inputs).evolvable_mask(
+        config.evolution.regions)
+    sweep = SweepStore.open_readonly(small_swarm_sweep / SWEEP_STORE_NAME)
+    try:
+        found = isolation.point_isolation(sweep, 0)
+        bits, _ = isolation.season_picture(sweep, 0, 0, 2)
+    finally:
+        sweep.close()
+    assert sorted(found) == [1, 3] and all(len(v) == 1 for v in found.values())
+    bits = bits[:, evolvable]
+    subsets = {float(np.mean([(bits[i] != bits[j]).mean() for i, j in combinations(chosen, 2)]))
+               for chosen in combinations(range(6), 4)}
+    assert min(abs(found[3][0][0] - share) for share in subsets) < 1e-6  # float32 sums
+    everyone = np.mean([(bits[i] != bits[j]).mean() for i, j in combinations(range(6), 2)])
+    assert len(subsets) > 1 and abs(found[3][0][0] - everyone) < 0.5
