@@ -98,22 +98,34 @@ def small_swarm_sweep(tmp_path_factory) -> Path:
     return out
 
 
-def test_the_swarm_study_and_its_analysis_agree_with_the_records(tmp_path,
-                                                                  small_swarm_sweep):
-    """The analysis prints a row per protocol, and what it says of kept robots and
-    collided frames is what the records hold."""
+def analysed(script: str, sweep: Path, figure: Path) -> list[list[dict[str, str]]]:
+    """The Markdown tables a study script prints for `sweep`, having drawn `figure`."""
     import subprocess
     import sys
 
     from tests.kits.commands import markdown_tables
 
-    root, out = ROOT, small_swarm_sweep
-    figure = tmp_path / "swarms.png"
-    printed = subprocess.run([sys.executable, root / "studies" / "analyse_swarms.py", out,
-                              "--figure", figure], capture_output=True, text=True,
-                             check=True).stdout
+    printed = subprocess.run([sys.executable, ROOT / "studies" / script, sweep, "--figure",
+                              figure], capture_output=True, text=True, check=True).stdout
     assert figure.read_bytes()[:4] == b"\x89PNG"
-    verdicts, diversity = markdown_tables(printed)
+    return markdown_tables(printed)
+
+
+def exp3_evolvable():
+    """Experiment 3's evolvable bits (the swarm studies' chromosome layout)."""
+    from embevo.genome import ChromosomeLayout
+
+    n, evolution = load_config("exp3").network, load_config("exp3").evolution
+    return ChromosomeLayout(n.groups * n.neurons * 2 ** n.inputs).evolvable_mask(
+        evolution.regions)
+
+
+def test_the_swarm_study_and_its_analysis_agree_with_the_records(tmp_path,
+                                                                  small_swarm_sweep):
+    """The analysis prints a row per protocol, and what it says of kept robots and
+    collided frames is what the records hold."""
+    out = small_swarm_sweep
+    verdicts, diversity = analysed("analyse_swarms.py", out, tmp_path / "swarms.png")
     assert [r["protocol"] for r in verdicts] == ["chapter", "gossip", "neighbourhood"]
     assert [r["protocol"] for r in diversity] == ["chapter", "gossip", "neighbourhood"]
     db = sqlite3.connect(f"file:{out / 'sweep.sqlite'}?mode=ro", uri=True)
@@ -166,30 +178,16 @@ def test_the_isolation_analysis_reads_replicate_0s_places_and_chromosomes(
     from that replicate, random chromosomes differing in about half their bits in the
     first generation, and the last generation's share over all pairs what the records'
     chromosomes give."""
-    import subprocess
-    import sys
-
     import numpy as np
 
-    from embevo.genome import ChromosomeLayout
-    from tests.kits.commands import markdown_tables
-
-    root, out = ROOT, small_swarm_sweep
-    figure = tmp_path / "isolation.png"
-    printed = subprocess.run([sys.executable, root / "studies" / "analyse_isolation.py", out,
-                              "--figure", figure], capture_output=True, text=True,
-                             check=True).stdout
-    assert figure.read_bytes()[:4] == b"\x89PNG"
-    (rows,) = markdown_tables(printed)
+    out = small_swarm_sweep
+    (rows,) = analysed("analyse_isolation.py", out, tmp_path / "isolation.png")
     assert [(r["protocol"], r["generation"]) for r in rows] == [
         (p, g) for p in ("chapter", "gossip", "neighbourhood") for g in ("1", "3")]
     assert {r["reps"] for r in rows} == {"1"}
     assert all(35 < float(r["all pairs"].split()[0]) < 65 for r in rows
                if r["generation"] == "1")
-    config = load_config("exp3")
-    evolvable = ChromosomeLayout(config.network.groups * config.network.neurons
-                                 * 2 ** config.network.inputs).evolvable_mask(
-        config.evolution.regions)
+    evolvable = exp3_evolvable()
     db = sqlite3.connect(f"file:{out / 'sweep.sqlite'}?mode=ro", uri=True)
     try:
         points = dict(db.execute("SELECT label, point FROM points").fetchall())
@@ -233,15 +231,11 @@ def test_a_population_larger_than_the_most_compared_is_sampled(small_swarm_sweep
 
     import numpy as np
 
-    from embevo.genome import ChromosomeLayout
     from embevo.monitor.sweep_store import SWEEP_STORE_NAME, SweepStore
 
     isolation = isolation_module()
     monkeypatch.setattr(isolation, "MOST_ROBOTS", 4)
-    config = load_config("exp3")
-    evolvable = ChromosomeLayout(config.network.groups * config.network.neurons
-                                 * 2 ** config.network.inputs).evolvable_mask(
-        config.evolution.regions)
+    evolvable = exp3_evolvable()
     sweep = SweepStore.open_readonly(small_swarm_sweep / SWEEP_STORE_NAME)
     try:
         found = isolation.point_isolation(sweep, 0)
