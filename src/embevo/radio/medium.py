@@ -97,6 +97,12 @@ class SimPort:
 
 Listener = Callable[[bytes, float, bool], None]
 
+ACTION = -1
+"""An event that is an action to call, not a node's timer. A timer is (when, order, node,
+wake): numbers only, so the garbage collector stops tracking it. With a thousand robots
+every reception moves a timer, and a closure a timer made the collector's full passes
+(over every robot's state) half a season's wall time."""
+
 
 class SimMedium:
     """The shared channel and the event loop that drives every node attached to it."""
@@ -109,7 +115,7 @@ class SimMedium:
         self._ids: tuple[int, ...] = ()
         self._dead: dict[int, float] = {}
         self._listeners: list[Listener] = []
-        self._events: list[tuple[float, int, Callable[[], None]]] = []
+        self._events: list[tuple[float, int, int, float | Callable[[], None]]] = []
         self._order = itertools.count()
         self._busy_until: dict[int, float] = {}
         self._air = Airspace(config.range, self._position)
@@ -213,7 +219,7 @@ class SimMedium:
         return (self.clock if when is None else when) < self._dead[node_id]
 
     def schedule(self, when: float, action: Callable[[], None]) -> None:
-        heapq.heappush(self._events, (when, next(self._order), action))
+        heapq.heappush(self._events, (when, next(self._order), ACTION, action))
 
     def transmit(self, sender: int, data: bytes) -> None:
         if not self.alive(sender):
@@ -301,7 +307,7 @@ class SimMedium:
         if wake is None or self._timers.get(node_id) == wake:
             return
         self._timers[node_id] = wake
-        self.schedule(max(wake, self.clock), lambda: self._fire(node_id, wake))
+        heapq.heappush(self._events, (max(wake, self.clock), next(self._order), node_id, wake))
 
     def _fire(self, node_id: int, wake: float) -> None:
         if self._timers.get(node_id) != wake or not self.alive(node_id):
@@ -314,12 +320,15 @@ class SimMedium:
         """Process events until `until()` holds and nothing is left on air, or the clock
         passes `deadline`."""
         while self._events and (self._pending > 0 or not until()):
-            when, _, action = heapq.heappop(self._events)
+            when, _, node_id, what = heapq.heappop(self._events)
             if when > deadline:
-                heapq.heappush(self._events, (when, next(self._order), action))
+                heapq.heappush(self._events, (when, next(self._order), node_id, what))
                 break
             self.clock = max(self.clock, when)
-            action()
+            if node_id == ACTION:
+                what()
+            else:
+                self._fire(node_id, what)
         return self.clock
 
 
