@@ -473,13 +473,14 @@ def test_the_reproduction_study_is_valid():
 
 def test_every_shipped_study_is_valid():
     """Each study file in studies/ builds its grid points; the isolation studies are
-    their swarm studies' variants with more replicates' seasons recorded."""
+    their swarm studies' variants with more replicates' seasons recorded, and the
+    chapter's protocol at 1,014 robots runs the local protocols' population and arena."""
     from embevo.experiment.study import load_study
 
     studies = Path(__file__).resolve().parents[2] / "studies"
     points = {path.stem: grid_points(load_study(path)) for path in studies.glob("*.toml")}
-    assert {"reproduction", "swarms-96", "swarms-1014", "isolation-96", "isolation-1014"} \
-        <= set(points)
+    assert {"reproduction", "swarms-96", "swarms-1014", "swarms-1014-chapter",
+            "isolation-96", "isolation-1014"} <= set(points)
     for isolation, swarms, recorded in (("isolation-96", "swarms-96", 10),
                                         ("isolation-1014", "swarms-1014", 5)):
         for mine, theirs in zip(points[isolation], points[swarms], strict=True):
@@ -488,6 +489,12 @@ def test_every_shipped_study_is_valid():
             assert a["mating"] == b["mating"] and a["radio"] == b["radio"]
             assert a["population"] == b["population"] and a["world"] == b["world"]
             assert a["navigation"] == b["navigation"] and a["season"] == b["season"]
+    (chapter,), local = points["swarms-1014-chapter"], points["swarms-1014"][0]
+    a, b = chapter.config.model_dump(), local.config.model_dump()
+    assert a["mating"]["protocol"] == "chapter" and a["radio"]["range"] is None
+    assert a["population"] == b["population"] and a["world"] == b["world"]
+    assert a["navigation"] == b["navigation"] and a["season"] == b["season"]
+    assert a["record"] == b["record"] and a["evolution"] == b["evolution"]
 
 
 def test_a_task_holds_no_more_replicates_than_fit_one_world():
