@@ -12,9 +12,11 @@ generations navigating), the population average, the mating season (radio second
 share of frames lost to a collision at some radio, the share of robots that heard no call
 and kept their chromosome), and diversity: the share of distinct chromosomes and the
 gene diversity (the mean over evolvable bits of 2 p (1 - p), p the share of robots with
-the bit set: the chance two robots differ there) at generations 1, 60 and the last. Each
-local protocol is compared with the chapter's at the same size (difference of medians,
-95 % bootstrap interval, Mann-Whitney p; `monitor.compare`).
+the bit set: the chance two robots differ there) at generations 1, 60 and the last; and the
+early generations, which the shortest runs (10,086 robots) have: the population average's
+range over replicates at generations 1, 10 and 20, and the generation in which each
+replicate first navigates. Each local protocol is compared with the chapter's at the same
+size (difference of medians, 95 % bootstrap interval, Mann-Whitney p; `monitor.compare`).
 """
 
 from __future__ import annotations
@@ -28,13 +30,15 @@ import numpy as np
 from embevo.cli.reporting import print_table
 from embevo.genome import ChromosomeLayout
 from embevo.monitor.compare import compare
-from embevo.monitor.navigation import navigation
+from embevo.monitor.navigation import first_navigating, navigation
 from embevo.monitor.report_rows import median_iqr as median_iqr_text
 from embevo.monitor.stats import curves, median_iqr
 from embevo.monitor.sweep_store import SWEEP_STORE_NAME, SweepStore
 
 SHOWN = (1, 60)
 """Generations (1-based) whose diversity is shown, with the last."""
+EARLY = (1, 10, 20)
+"""Generations (1-based) whose population average is shown as a range over replicates."""
 
 
 def shown_generations(last: int) -> list[tuple[str, int]]:
@@ -84,6 +88,10 @@ def point_measures(sweep: SweepStore, point: int) -> dict[str, list[float]]:
         put("navigates", v.navigates[last - 1])
         put("navigated", v.navigates[:last].any())
         put("navigating share", v.navigates[:last].mean())
+        first = first_navigating(v.navigates[:last])
+        put("first navigating", np.nan if first is None else first)
+        for g in (g for g in EARLY if g <= last):
+            put(f"average@{g}", r.average[g - 1])
         seasons = sweep.query("SELECT mating_seconds, frames_sent, frames_collided FROM "
                               "seasons WHERE point = ? AND replicate = ?", (point, b))
         put("mating seconds", np.median([s[0] for s in seasons]))
@@ -138,35 +146,33 @@ def draw(found: dict, path: Path) -> None:
     figure.savefig(path, bbox_inches="tight")
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("sweeps", type=Path, nargs="+")
-    parser.add_argument("--figure", type=Path, help="Also draw the figure into this PNG.")
-    arguments = parser.parse_args()
+def read_sweeps(folders: list[Path]) -> tuple[dict, dict]:
+    """Per (population size, protocol): the measures of its grid point, and its curves
+    (population averages and gene diversity per replicate and generation)."""
     results, curves_found = {}, {}
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        for folder in arguments.sweeps:
-            sweep = SweepStore.open_readonly(folder / SWEEP_STORE_NAME)
-            try:
-                for p in sweep.points():
-                    protocol = p.config["mating"]["protocol"]
-                    m = point_measures(sweep, p.point)
-                    key = (int(m["robots"][0]), protocol)
-                    results[key] = m
-                    view = sweep.view(p.point)
-                    config = view.config_data()
-                    n = config["network"]
-                    evolvable = ChromosomeLayout(n["groups"] * n["neurons"] * 2 ** n[
-                        "inputs"]).evolvable_mask(config["evolution"]["regions"])
-                    curves_found[key] = (
-                        np.array([r.average for r in curves(view)]),
-                        np.array([diversity(sweep, p.point, b, evolvable)[1]
-                                  for b in view.replicates()]))
-            finally:
-                sweep.close()
-    print("Median [IQR] over replicates; against the chapter's protocol at the same size: "
-          "difference of medians [95 % bootstrap], Mann-Whitney p\n")
+    for folder in folders:
+        sweep = SweepStore.open_readonly(folder / SWEEP_STORE_NAME)
+        try:
+            for p in sweep.points():
+                protocol = p.config["mating"]["protocol"]
+                m = point_measures(sweep, p.point)
+                key = (int(m["robots"][0]), protocol)
+                results[key] = m
+                view = sweep.view(p.point)
+                config = view.config_data()
+                n = config["network"]
+                evolvable = ChromosomeLayout(n["groups"] * n["neurons"] * 2 ** n[
+                    "inputs"]).evolvable_mask(config["evolution"]["regions"])
+                curves_found[key] = (
+                    np.array([r.average for r in curves(view)]),
+                    np.array([diversity(sweep, p.point, b, evolvable)[1]
+                              for b in view.replicates()]))
+        finally:
+            sweep.close()
+    return results, curves_found
+
+
+def verdict_table(results: dict) -> None:
     rows = []
     for (robots, protocol), m in sorted(results.items()):
         reps, last = len(m["average"]), int(m["last"][0])
@@ -181,6 +187,9 @@ def main() -> None:
     table(["N", "protocol", "reps", "gens", "navigating at the end", "navigated at all",
            "generations navigating %", "average at the end", "average - chapter",
            "mating s", "frames collided %", "kept (heard no call) %"], rows)
+
+
+def diversity_table(results: dict) -> None:
     rows = []
     labels = [*(str(g) for g in SHOWN), "last"]
     for (robots, protocol), m in sorted(results.items()):
@@ -190,6 +199,42 @@ def main() -> None:
                      *(fmt(m[f"genes@{g}"], 3) if f"genes@{g}" in m else "-" for g in labels)])
     table(["N", "protocol", *(f"distinct % @{g}" for g in labels),
            *(f"gene diversity @{g}" for g in labels)], rows)
+
+
+def value_range(values: list[float]) -> str:
+    return f"{min(values):.0f}-{max(values):.0f}"
+
+
+def early_table(results: dict) -> None:
+    """The population average's range at the early generations, and when the replicates
+    first navigate: what runs of 20 generations can be compared on."""
+    rows = []
+    for (robots, protocol), m in sorted(results.items()):
+        first = np.array(m["first navigating"])
+        found = first[np.isfinite(first)]
+        rows.append([str(robots), protocol, str(len(first)),
+                     *(value_range(m[f"average@{g}"]) if f"average@{g}" in m else "-"
+                       for g in EARLY),
+                     f"{int((found <= EARLY[-1]).sum())}/{len(first)}",
+                     "-" if not len(found) else
+                     f"{np.median(found):.0f} [{found.min():.0f}, {found.max():.0f}]"])
+    table(["N", "protocol", "reps", *(f"average @{g} (range)" for g in EARLY),
+           f"navigating by {EARLY[-1]}", "first navigating: median [range]"], rows)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("sweeps", type=Path, nargs="+")
+    parser.add_argument("--figure", type=Path, help="Also draw the figure into this PNG.")
+    arguments = parser.parse_args()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        results, curves_found = read_sweeps(arguments.sweeps)
+    print("Median [IQR] over replicates; against the chapter's protocol at the same size: "
+          "difference of medians [95 % bootstrap], Mann-Whitney p\n")
+    verdict_table(results)
+    diversity_table(results)
+    early_table(results)
     if arguments.figure:
         draw(curves_found, arguments.figure)
 

@@ -122,12 +122,15 @@ def exp3_evolvable():
 
 def test_the_swarm_study_and_its_analysis_agree_with_the_records(tmp_path,
                                                                   small_swarm_sweep):
-    """The analysis prints a row per protocol, and what it says of kept robots and
-    collided frames is what the records hold."""
+    """The analysis prints a row per protocol, and what it says of kept robots, collided
+    frames and the first generation's averages is what the records hold."""
     out = small_swarm_sweep
-    verdicts, diversity = analysed("analyse_swarms.py", out, tmp_path / "swarms.png")
-    assert [r["protocol"] for r in verdicts] == ["chapter", "gossip", "neighbourhood"]
-    assert [r["protocol"] for r in diversity] == ["chapter", "gossip", "neighbourhood"]
+    verdicts, diversity, early = analysed("analyse_swarms.py", out, tmp_path / "swarms.png")
+    for rows in (verdicts, diversity, early):
+        assert [r["protocol"] for r in rows] == ["chapter", "gossip", "neighbourhood"]
+    for row, verdict in zip(early, verdicts, strict=True):
+        assert row["average @10 (range)"] == row["average @20 (range)"] == "-"
+        assert row["navigating by 20"] == verdict["navigated at all"]
     db = sqlite3.connect(f"file:{out / 'sweep.sqlite'}?mode=ro", uri=True)
     try:
         points = dict(db.execute("SELECT label, point FROM points").fetchall())
@@ -139,6 +142,13 @@ def test_the_swarm_study_and_its_analysis_agree_with_the_records(tmp_path,
                               (point,)).fetchone()[0]
             assert (collided == 0) == row["frames collided %"].startswith("0 ")
             assert (kept == 0) == row["kept (heard no call) %"].startswith("0 ")
+        for row in early:
+            point = points[f"exp3 [{row['protocol']}] season.seconds=5.0"]
+            averages = [a for (a,) in db.execute(
+                "SELECT avg(fitness) FROM robots WHERE point = ? AND generation = (SELECT "
+                "min(generation) FROM robots) GROUP BY replicate", (point,))]
+            assert len(averages) == 2
+            assert row["average @1 (range)"] == f"{min(averages):.0f}-{max(averages):.0f}"
     finally:
         db.close()
 
