@@ -70,7 +70,9 @@ def diversity(sweep: SweepStore, point: int, replicate: int,
     return np.array(distinct), np.array(genes)
 
 
-def point_measures(sweep: SweepStore, point: int) -> dict[str, list[float]]:
+def point_measures(sweep: SweepStore, point: int) -> dict[str, list]:
+    """Per replicate of a grid point: its measures, and (under "average curve" and
+    "genes curve") its population average and gene diversity per generation."""
     view = sweep.view(point)
     config = view.config_data()
     n = config["network"]
@@ -100,6 +102,8 @@ def point_measures(sweep: SweepStore, point: int) -> dict[str, list[float]]:
                             "replicate = ?", (point, b))
         put("kept", np.mean([k for (k,) in roles]))
         distinct, genes = diversity(sweep, point, b, evolvable)
+        out.setdefault("average curve", []).append(r.average)
+        out.setdefault("genes curve", []).append(genes)
         for label, g in shown_generations(last):
             put(f"distinct@{label}", distinct[g - 1])
             put(f"genes@{label}", genes[g - 1])
@@ -158,15 +162,8 @@ def read_sweeps(folders: list[Path]) -> tuple[dict, dict]:
                 m = point_measures(sweep, p.point)
                 key = (int(m["robots"][0]), protocol)
                 results[key] = m
-                view = sweep.view(p.point)
-                config = view.config_data()
-                n = config["network"]
-                evolvable = ChromosomeLayout(n["groups"] * n["neurons"] * 2 ** n[
-                    "inputs"]).evolvable_mask(config["evolution"]["regions"])
-                curves_found[key] = (
-                    np.array([r.average for r in curves(view)]),
-                    np.array([diversity(sweep, p.point, b, evolvable)[1]
-                              for b in view.replicates()]))
+                curves_found[key] = (np.array(m.pop("average curve")),
+                                     np.array(m.pop("genes curve")))
         finally:
             sweep.close()
     return results, curves_found
