@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from embevo.monitor.compare import compare
-from embevo.monitor.navigation import navigation, thresholds_of
+from embevo.monitor.navigation import criteria_met, navigation, thresholds_of
 from embevo.monitor.plots import average_best_plot, behaviour_plot
 from embevo.monitor.stats import (
     behaviour,
@@ -78,14 +78,10 @@ def verdict_breakdown(view) -> list[int]:
     criteria, all of them, and in how many the population navigates in some generation."""
     seen, limits = navigation(view), thresholds_of(view.config_data())
     g = min(len(n.navigates) for n in seen) - 1
-    with np.errstate(invalid="ignore"):
-        return [sum(n.joint_coverage[g] >= limits["joint_coverage"] for n in seen),
-                sum(n.coverage[g] >= limits["coverage"] for n in seen),
-                sum(n.loop_share[g] <= limits["loop_share"] for n in seen),
-                sum(n.collisions_per_minute[g] <= limits["collisions_per_minute"] for n in seen),
-                sum(n.metres_per_minute[g] >= limits["metres_per_minute"] for n in seen),
-                sum(bool(n.navigates[g]) for n in seen),
-                sum(bool(n.navigates.any()) for n in seen)]
+    met = [criteria_met(n, limits) for n in seen]
+    return [*(sum(bool(m[name][g]) for m in met) for name in met[0]),
+            sum(bool(n.navigates[g]) for n in seen),
+            sum(bool(n.navigates.any()) for n in seen)]
 
 
 def main() -> None:

@@ -15,7 +15,11 @@ gene diversity (the mean over evolvable bits of 2 p (1 - p), p the share of robo
 the bit set: the chance two robots differ there) at generations 1, 60 and the last; and the
 early generations, which the shortest runs (10,086 robots) have: the population average's
 range over replicates at generations 1, 10 and 20, and the generation in which each
-replicate first navigates. Each local protocol is compared with the chapter's at the same
+replicate first navigates; and what the robots did at the last generation, which tells
+fitness earned by exploring from fitness earned by racing into walls or circling: the
+median robot's coverage (as a multiple of what the verdict asks), loop share, collisions
+and metres a minute, the robots' share of FF, and how many replicates fail each of the
+verdict's criteria. Each local protocol is compared with the chapter's at the same
 size (difference of medians, 95 % bootstrap interval, Mann-Whitney p; `monitor.compare`).
 """
 
@@ -30,15 +34,24 @@ import numpy as np
 from embevo.cli.reporting import print_table
 from embevo.genome import ChromosomeLayout
 from embevo.monitor.compare import compare
-from embevo.monitor.navigation import first_navigating, navigation
+from embevo.monitor.navigation import (
+    Navigation,
+    criteria_met,
+    first_navigating,
+    navigation,
+    thresholds_of,
+)
 from embevo.monitor.report_rows import median_iqr as median_iqr_text
-from embevo.monitor.stats import curves, median_iqr
+from embevo.monitor.stats import ReplicateBehaviour, behaviour, curves, median_iqr
 from embevo.monitor.sweep_store import SWEEP_STORE_NAME, SweepStore
 
 SHOWN = (1, 60)
 """Generations (1-based) whose diversity is shown, with the last."""
 EARLY = (1, 10, 20)
 """Generations (1-based) whose population average is shown as a range over replicates."""
+CRITERIA = {"joint_coverage": "joint", "coverage": "coverage", "loop_share": "loops",
+            "collisions_per_minute": "collisions", "metres_per_minute": "metres"}
+"""The verdict's criteria, as the behaviour table names them."""
 
 
 def shown_generations(last: int) -> list[tuple[str, int]]:
@@ -78,20 +91,23 @@ def point_measures(sweep: SweepStore, point: int) -> dict[str, list]:
     n = config["network"]
     layout = ChromosomeLayout(n["groups"] * n["neurons"] * 2 ** n["inputs"])
     evolvable = layout.evolvable_mask(config["evolution"]["regions"])
-    reps, seen = curves(view), navigation(view)
+    reps, seen, acts = curves(view), navigation(view), behaviour(view)
+    limits = thresholds_of(config)
     last = min(len(r.average) for r in reps)
     out: dict[str, list[float]] = {}
 
     def put(key: str, value: float) -> None:
         out.setdefault(key, []).append(float(value))
 
-    for b, r, v in zip(view.replicates(), reps, seen, strict=True):
+    for b, r, v, a in zip(view.replicates(), reps, seen, acts, strict=True):
         put("average", r.average[last - 1])
         put("navigates", v.navigates[last - 1])
         put("navigated", v.navigates[:last].any())
         put("navigating share", v.navigates[:last].mean())
         first = first_navigating(v.navigates[:last])
         put("first navigating", np.nan if first is None else first)
+        for key, value in behaviour_at(v, a, limits, last - 1).items():
+            put(key, value)
         for g in (g for g in EARLY if g <= last):
             put(f"average@{g}", r.average[g - 1])
         seasons = sweep.query("SELECT mating_seconds, frames_sent, frames_collided FROM "
@@ -110,6 +126,17 @@ def point_measures(sweep: SweepStore, point: int) -> dict[str, list]:
     out["last"] = [last]
     out["robots"] = [config["population"]["robots"]]
     return out
+
+
+def behaviour_at(seen: Navigation, acts: ReplicateBehaviour, limits: dict[str, float],
+                 g: int) -> dict[str, float]:
+    """What one replicate's robots did in generation `g` (0-based): the median robot's
+    measures, the mean robot's share of FF, and which of the verdict's criteria fail."""
+    met = criteria_met(seen, limits)
+    return {"coverage x": seen.coverage[g] / limits["coverage"],
+            "loops": seen.loop_share[g], "collisions a minute": seen.collisions_per_minute[g],
+            "metres a minute": seen.metres_per_minute[g], "ff": acts.ff_share[g],
+            **{f"fails {name}": not met[name][g] for name in CRITERIA}}
 
 
 def versus(a: list[float], b: list[float]) -> str:
@@ -219,6 +246,21 @@ def early_table(results: dict) -> None:
            f"navigating by {EARLY[-1]}", "first navigating: median [range]"], rows)
 
 
+def behaviour_table(results: dict) -> None:
+    """What the robots did at the last generation, and which criteria of the verdict
+    fail in how many replicates."""
+    rows = []
+    for (robots, protocol), m in sorted(results.items()):
+        reps = len(m["average"])
+        rows.append([str(robots), protocol, str(reps), fmt(m["coverage x"], 1),
+                     fmt(m["loops"], 0, 100), fmt(m["collisions a minute"], 1),
+                     fmt(m["metres a minute"], 1), fmt(m["ff"], 0, 100),
+                     " / ".join(str(int(sum(m[f"fails {name}"]))) for name in CRITERIA)])
+    table(["N", "protocol", "reps", "coverage / needed", "loops %", "collisions a minute",
+           "metres a minute", "FF %", "replicates failing " + " / ".join(CRITERIA.values())],
+          rows)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("sweeps", type=Path, nargs="+")
@@ -232,6 +274,7 @@ def main() -> None:
     verdict_table(results)
     diversity_table(results)
     early_table(results)
+    behaviour_table(results)
     if arguments.figure:
         draw(curves_found, arguments.figure)
 

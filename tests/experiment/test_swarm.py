@@ -7,6 +7,7 @@ from __future__ import annotations
 import sqlite3
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from embevo.experiment.config import load_config, parse_config
@@ -123,14 +124,21 @@ def exp3_evolvable():
 def test_the_swarm_study_and_its_analysis_agree_with_the_records(tmp_path,
                                                                   small_swarm_sweep):
     """The analysis prints a row per protocol, and what it says of kept robots, collided
-    frames and the first generation's averages is what the records hold."""
+    frames, the first generation's averages and the last one's collisions is what the
+    records hold; the criteria it says fail account for the replicates not navigating."""
     out = small_swarm_sweep
-    verdicts, diversity, early = analysed("analyse_swarms.py", out, tmp_path / "swarms.png")
-    for rows in (verdicts, diversity, early):
+    verdicts, diversity, early, acts = analysed("analyse_swarms.py", out,
+                                                tmp_path / "swarms.png")
+    for rows in (verdicts, diversity, early, acts):
         assert [r["protocol"] for r in rows] == ["chapter", "gossip", "neighbourhood"]
     for row, verdict in zip(early, verdicts, strict=True):
         assert row["average @10 (range)"] == row["average @20 (range)"] == "-"
         assert row["navigating by 20"] == verdict["navigated at all"]
+    for row, verdict in zip(acts, verdicts, strict=True):
+        failing = [int(n) for n in row[
+            "replicates failing joint / coverage / loops / collisions / metres"].split(" / ")]
+        not_navigating = 2 - int(verdict["navigating at the end"].split("/")[0])
+        assert len(failing) == 5 and max(failing) <= not_navigating <= sum(failing)
     db = sqlite3.connect(f"file:{out / 'sweep.sqlite'}?mode=ro", uri=True)
     try:
         points = dict(db.execute("SELECT label, point FROM points").fetchall())
@@ -149,6 +157,13 @@ def test_the_swarm_study_and_its_analysis_agree_with_the_records(tmp_path,
                 "min(generation) FROM robots) GROUP BY replicate", (point,))]
             assert len(averages) == 2
             assert row["average @1 (range)"] == f"{min(averages):.0f}-{max(averages):.0f}"
+        for row in acts:
+            point = points[f"exp3 [{row['protocol']}] season.seconds=5.0"]
+            last = db.execute("SELECT max(generation) FROM robots").fetchone()[0]
+            medians = [float(np.median([c for (c,) in db.execute(
+                "SELECT collisions FROM robots WHERE point = ? AND replicate = ? AND "
+                "generation = ?", (point, b, last))])) * 12 for b in (0, 1)]
+            assert row["collisions a minute"].split()[0] == f"{np.median(medians):.1f}"
     finally:
         db.close()
 

@@ -13,7 +13,8 @@ chapter's literal rules, fails on coverage and loops whatever its fitness.
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -62,12 +63,22 @@ def replicate_navigation(store, replicate: int) -> Navigation:
     joint = np.full(generations, np.nan)
     series = store.per_season(replicate, "joint_coverage")[:generations]
     joint[:len(series)] = series
+    seen = Navigation(coverage, loops, collisions, metres, joint,
+                      np.zeros(generations, dtype=bool))
+    met = criteria_met(seen, limits)
+    return replace(seen, navigates=np.logical_and.reduce([*met.values()]))
+
+
+def criteria_met(seen: Navigation, limits: Mapping[str, float]) -> dict[str, np.ndarray]:
+    """Per generation, whether the population meets each of the verdict's criteria (a
+    missing measure fails): what a population that does not navigate lacks."""
     with np.errstate(invalid="ignore"):
-        verdict = ((joint >= limits["joint_coverage"]) & (coverage >= limits["coverage"])
-                   & (loops <= limits["loop_share"])
-                   & (collisions <= limits["collisions_per_minute"])
-                   & (metres >= limits["metres_per_minute"]))
-    return Navigation(coverage, loops, collisions, metres, joint, verdict)
+        return {"joint_coverage": seen.joint_coverage >= limits["joint_coverage"],
+                "coverage": seen.coverage >= limits["coverage"],
+                "loop_share": seen.loop_share <= limits["loop_share"],
+                "collisions_per_minute":
+                    seen.collisions_per_minute <= limits["collisions_per_minute"],
+                "metres_per_minute": seen.metres_per_minute >= limits["metres_per_minute"]}
 
 
 def navigation(store) -> list[Navigation]:
