@@ -19,6 +19,7 @@ import typer
 
 from embevo.cli import firmware_command, process_commands, reporting, running, showing, sweeping
 from embevo.cli.common import app
+from embevo.stopping import stop_on
 
 COMMANDS = (
     ("run", running.run), ("resume", running.resume), ("sweep", sweeping.sweep),
@@ -41,11 +42,11 @@ _TERMINATED: list[int] = []
 """The SIGTERM received, if one was."""
 
 
-def _terminated(signum: int, frame: object) -> None:
+def _terminated(signum: int) -> KeyboardInterrupt:
     """SIGTERM (`kill`, a job scheduler's stop) taken as Ctrl-C: the run or sweep notes
     how its session ended and keeps what it finished; the exit code is then 143."""
     _TERMINATED.append(signum)
-    raise KeyboardInterrupt
+    return KeyboardInterrupt()
 
 
 def main(argv: Sequence[str] | None = None) -> None:
@@ -53,7 +54,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     130 for Ctrl-C, 143 for SIGTERM)."""
     if threading.current_thread() is threading.main_thread() and \
             signal.getsignal(signal.SIGTERM) is signal.SIG_DFL:
-        signal.signal(signal.SIGTERM, _terminated)
+        stop_on(signal.SIGTERM, _terminated)
     try:
         code = app(args=list(sys.argv[1:] if argv is None else argv), prog_name="embevo",
                    standalone_mode=False)

@@ -42,6 +42,7 @@ from embevo.robot.robot import Robot
 from embevo.robot.supervisor import Supervisor
 from embevo.seeding import generator
 from embevo.selection import make_strategy
+from embevo.stopping import stop_on
 
 HELLO_EVERY = 1.0
 """Seconds between a waiting robot's `ready` reports."""
@@ -169,10 +170,10 @@ def live(birth: Birth, broker: Broker, epoch: float | None, time_scale: float,
         radio.close()
 
 
-def _exit_on_terminate(signum: int, frame: object) -> None:
+def _exit_on_terminate(signum: int) -> SystemExit:
     """SIGTERM (the driver stopping its children) as an exit, so that the robot's radio
     links close and its C builds' folder is removed."""
-    raise SystemExit(128 + signum)
+    return SystemExit(128 + signum)
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -188,7 +189,7 @@ def main(argv: list[str] | None = None) -> None:
                         help="the radio on the broker's shared topic and the wall clock, "
                              "not on the world's air in lock-step")
     args = parser.parse_args(argv)
-    signal.signal(signal.SIGTERM, _exit_on_terminate)
+    stop_on(signal.SIGTERM, _exit_on_terminate)
     try:
         with open(args.birth, "rb") as file:
             birth = Birth.from_json(file.read())
