@@ -39,7 +39,7 @@ def stop_on(signum: int, make: Callable[[int], BaseException]) -> None:
     signal.signal(signum, stop)
 
 
-def stop_signal(error: BaseException) -> int | None:
+def stop_signal(error: BaseException | None) -> int | None:
     """The signal whose stop `error` is, if it is one."""
     return getattr(error, _SIGNAL, None)
 
@@ -52,7 +52,7 @@ class _Redeliver:
         self.before = before
 
     def __call__(self, unraisable) -> None:
-        signum = stop_signal(unraisable.exc_value) if unraisable.exc_value else None
+        signum = stop_signal(unraisable.exc_value)
         if signum is None:
             self.before(unraisable)
             return
