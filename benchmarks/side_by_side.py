@@ -9,8 +9,11 @@ step a season of it whenever told, in turn (old, new, new, old, ...), so that ea
 round's two seasons ran a few seconds apart. Prints each tree's median ns per
 robot-step and the ratio old / new round by round, with its median.
 
+With `--busy B`, B processes that only spin run beside the rounds (each takes a core), as
+on a busy machine: how the lanes of a large arena fare when a core is taken.
+
 Run: .venv/bin/python benchmarks/side_by_side.py OLD_SRC [--new-src SRC] [--robots N]
-     [--threads T] [--season S] [--rounds K]
+     [--threads T] [--season S] [--rounds K] [--busy B]
 OLD_SRC is the `src` folder of another checkout, e.g. of an older commit:
 `git worktree add --detach /tmp/old <commit>`, then OLD_SRC = /tmp/old/src.
 """
@@ -76,6 +79,8 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--season", type=float, default=5.0, help="simulated seconds")
     parser.add_argument("--rounds", type=int, default=10)
+    parser.add_argument("--busy", type=int, default=0,
+                        help="processes that only spin, run beside the rounds")
     parser.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.worker:
@@ -88,18 +93,29 @@ def main() -> None:
             parser.error(f"{src} holds no embevo package")
     if args.robots < 1 or args.threads < 1 or args.season <= 0 or args.rounds < 1:
         parser.error("robots, threads and rounds must be at least 1, the season above 0")
+    if args.busy < 0:
+        parser.error("--busy must be 0 or more")
     old, new = _start(args.old_src, args), _start(args.new_src, args)
+    busy = [subprocess.Popen([sys.executable, "-c", "while True: pass"])
+            for _ in range(args.busy)]
     walls: dict[str, list[float]] = {"old": [], "new": []}
-    for k in range(args.rounds):
-        order = (("old", old), ("new", new)) if k % 2 == 0 else (("new", new), ("old", old))
-        for name, process in order:
-            walls[name].append(_season(process))
+    try:
+        for k in range(args.rounds):
+            order = (("old", old), ("new", new)) if k % 2 == 0 else (("new", new),
+                                                                     ("old", old))
+            for name, process in order:
+                walls[name].append(_season(process))
+    finally:
+        for spinner in busy:
+            spinner.kill()
+            spinner.wait()
     for process in (old, new):
         process.stdin.close()
         process.wait()
     ratios = [a / b for a, b in zip(walls["old"], walls["new"], strict=True)]
+    beside = f", beside {args.busy} busy process(es)" if args.busy else ""
     print(f"{args.robots} robots, {args.threads} thread(s), {args.season:g} s seasons, "
-          f"{args.rounds} rounds; ns per robot-step:")
+          f"{args.rounds} rounds{beside}; ns per robot-step:")
     for name in ("old", "new"):
         print(f"  {name}: median {statistics.median(walls[name]):.1f}  "
               + " ".join(f"{w:.1f}" for w in walls[name]))

@@ -15,82 +15,64 @@ thread.
 
 Lanes pay only where an arena is large: a meeting costs about a microsecond, and six
 robots step in about a microsecond. `lanes_for` decides.
+
+A lane that comes to a gate before the others looks at it, then gives up its core between
+looks, then sleeps until the last opens it (`world.waiting`). On a busy machine a lane may
+have no core: lanes that only looked and yielded, keeping their cores, made the lane they
+waited for wait for a core too, and two lanes beside one busy process stepped a robot three
+to four times slower than one thread.
 """
 
 from __future__ import annotations
 
 import numba
 import numpy as np
-from llvmlite import ir
-from numba import types
-from numba.core import cgutils
-from numba.extending import intrinsic
 
 from embevo.world.kernel_data import Scratch, kernel_part
+from embevo.world.waiting import atomic_add, atomic_read, let_others_run, sleep_while, wake_all
 
 LANE_ROBOTS = 500
 """Fewest robots a lane steps: below this an arena is stepped by one thread."""
 SPINS = 1000
-"""Times a lane looks at the gate before it lets another thread have the core: on a busy
-machine the lane it waits for may be waiting for a core."""
-GATE_FIELDS = 3
-"""A gate begins with (lanes arrived, meetings so far), zeros to begin, and whether the
-lanes share the contacts' search for candidates (`SHARES_SEARCH`); then, for the
+"""Times a lane looks at a gate before it starts to give up its core between looks."""
+YIELDS = 500
+"""Times it then gives up its core (about 0.3 ms here, longer than the first lane's parts
+alone mostly take) before it sleeps until the gate opens."""
+ARRIVED, MEETINGS, SHARES_SEARCH, SLEEPERS = range(4)
+"""Where a gate holds how many lanes have come, how many meetings there have been, whether
+its lanes share the contacts' first search for candidate pairs
+(`contacts.resolve_contacts`) and how many lanes sleep at it."""
+GATE_FIELDS = 4
+"""A gate begins with those four (zeros, but SHARES_SEARCH); then, for the
 contacts, two rows (by a pass's parity, so that a pass's words are never written while a
 lane may still read the last pass's) of one word per lane and one for the pairs, and one
 word per lane for the candidate pairs it found (`candidate_words`)."""
 
 
-@intrinsic
-def _atomic_add(typingctx, array, index, value):
-    """Add `value` to array[index] at once for every thread; the value before."""
-    signature = types.int64(array, types.intp, types.int64)
-
-    def codegen(context, builder, sig, args):
-        view = context.make_array(sig.args[0])(context, builder, args[0])
-        pointer = cgutils.get_item_pointer(context, builder, sig.args[0], view, [args[1]])
-        return builder.atomic_rmw("add", pointer, args[2], "seq_cst")
-    return signature, codegen
-
-
-@intrinsic
-def _atomic_read(typingctx, array, index):
-    """array[index] as every thread sees it now."""
-    signature = types.int64(array, types.intp)
-
-    def codegen(context, builder, sig, args):
-        view = context.make_array(sig.args[0])(context, builder, args[0])
-        pointer = cgutils.get_item_pointer(context, builder, sig.args[0], view, [args[1]])
-        return builder.load_atomic(pointer, "seq_cst", 8)
-    return signature, codegen
-
-
-@intrinsic
-def _let_others_run(typingctx):
-    """Give up the core (sched_yield)."""
-    signature = types.int32()
-
-    def codegen(context, builder, sig, args):
-        function = cgutils.get_or_insert_function(
-            builder.module, ir.FunctionType(ir.IntType(32), []), "sched_yield")
-        return builder.call(function, [])
-    return signature, codegen
-
-
 @kernel_part(_nrt=False)
 def meet(gate: np.ndarray, lanes: int) -> None:
     """Wait at `gate` until all `lanes` lanes have come: what each wrote before is then
-    seen by all. The last to come opens the gate for the next meeting."""
-    meeting = _atomic_read(gate, 1)
-    if _atomic_add(gate, 0, 1) == lanes - 1:
-        gate[0] = 0
-        _atomic_add(gate, 1, 1)
+    seen by all. The last to come opens the gate for the next meeting, and wakes the
+    lanes that sleep at it. A lane that has looked SPINS times gives up its core between
+    looks, and after YIELDS more sleeps: it counts itself among the sleepers before it
+    looks again, and the last counts them after it opens, so either the sleeper sees the
+    gate open or the last sees the sleeper."""
+    meeting = atomic_read(gate, MEETINGS)
+    if atomic_add(gate, ARRIVED, 1) == lanes - 1:
+        gate[ARRIVED] = 0
+        atomic_add(gate, MEETINGS, 1)
+        if atomic_read(gate, SLEEPERS) > 0:
+            wake_all(gate, MEETINGS)
         return
     spins = 0
-    while _atomic_read(gate, 1) == meeting:
+    while atomic_read(gate, MEETINGS) == meeting:
         spins += 1
-        if spins > SPINS:
-            _let_others_run()
+        if spins > SPINS + YIELDS:
+            atomic_add(gate, SLEEPERS, 1)
+            sleep_while(gate, MEETINGS, meeting)
+            atomic_add(gate, SLEEPERS, -1)
+        elif spins > SPINS:
+            let_others_run()
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
@@ -106,11 +88,6 @@ def lanes_for(arenas: int, robots: int, threads: int) -> int:
     if arenas >= threads:
         return 1
     return max(1, min(threads // arenas, robots // LANE_ROBOTS))
-
-
-SHARES_SEARCH = 2
-"""Where a gate says whether its lanes share the contacts' first search for candidate
-pairs (`contacts.resolve_contacts`)."""
 
 
 def new_gates(arenas: int, lanes: int = 1, shared_search: bool = False) -> np.ndarray:
