@@ -19,8 +19,8 @@ robots step in about a microsecond. `lanes_for` decides.
 A lane that comes to a gate before the others looks at it, then gives up its core between
 looks, then sleeps until the last opens it (`world.waiting`). On a busy machine a lane may
 have no core: lanes that only looked and yielded, keeping their cores, made the lane they
-waited for wait for a core too, and two lanes beside one busy process stepped a robot three
-to four times slower than one thread.
+waited for wait for a core too, and two lanes beside one busy process stepped 10,086
+robots three times slower than one thread.
 """
 
 from __future__ import annotations
