@@ -34,6 +34,12 @@ def _sleep_until_changed(word, value):
 
 
 @numba.njit(nogil=True)
+def _sleep_once(word, value):
+    sleep_while(word, 0, value)
+    return atomic_read(word, 0)
+
+
+@numba.njit(nogil=True)
 def _change_and_wake(word):
     atomic_add(word, 0, 1)
     wake_all(word, 0)
@@ -84,6 +90,16 @@ def test_a_thread_sleeping_at_a_word_is_woken_when_it_changes():
     thread.join(LONG)
     assert not thread.is_alive()
     assert out["result"] >= 1
+
+
+def test_a_sleep_no_one_ends_ends_by_itself():
+    """A wake-up lost by any mistake would cost SLEEP_NS, not a hang: a thread sleeping at
+    a word that keeps its value and that no one wakes comes back on its own."""
+    word = np.array([3], dtype=np.int64)
+    thread, out = _in_thread(_sleep_once, word, 3)
+    thread.join(LONG)
+    assert not thread.is_alive()
+    assert out["result"] == 3
 
 
 @pytest.mark.skipif(FUTEX is None, reason="a lane sleeps on a futex on Linux only; "

@@ -72,21 +72,28 @@ def let_others_run(typingctx):
     return signature, codegen
 
 
-def _futex(builder, pointer, operation: int, value) -> None:
-    """syscall(FUTEX, address, operation, value, no timeout) on the low 32 bits of the
-    64-bit word at `pointer` (its first four bytes: every platform in FUTEX_CALLS is
-    little-endian)."""
+SLEEP_NS = 10_000_000
+"""Longest a thread sleeps at a word before it looks again (ns): a wake-up lost by any
+mistake costs this much time, never a hang."""
+
+
+def _futex(builder, pointer, operation: int, value, timeout=None) -> None:
+    """syscall(FUTEX, address, operation, value, timeout) on the low 32 bits of the 64-bit
+    word at `pointer` (its first four bytes: every platform in FUTEX_CALLS is
+    little-endian); `timeout` a pointer to a timespec, or none."""
     word = ir.IntType(64)
     function = cgutils.get_or_insert_function(
         builder.module, ir.FunctionType(word, [word], var_arg=True), "syscall")
+    limit = ir.Constant(word, 0) if timeout is None else builder.ptrtoint(timeout, word)
     builder.call(function, [ir.Constant(word, FUTEX), builder.ptrtoint(pointer, word),
-                            ir.Constant(word, operation), value, ir.Constant(word, 0)])
+                            ir.Constant(word, operation), value, limit])
 
 
 @intrinsic
 def sleep_while(typingctx, array, index, value):
     """Sleep while array[index] holds `value` (compared in its low 32 bits), until
-    `wake_all` at that word. A thread may wake early, so the caller looks again."""
+    `wake_all` at that word or for SLEEP_NS at most. A thread may wake early, so the
+    caller looks again."""
     signature = types.void(array, types.intp, types.int64)
 
     def codegen(context, builder, sig, args):
@@ -94,8 +101,12 @@ def sleep_while(typingctx, array, index, value):
             _yield_core(builder)
             return context.get_dummy_value()
         pointer = _word_pointer(context, builder, sig.args[0], args[0], args[1])
-        low = builder.sext(builder.trunc(args[2], ir.IntType(32)), ir.IntType(64))
-        _futex(builder, pointer, FUTEX_WAIT_PRIVATE, low)
+        word = ir.IntType(64)
+        low = builder.sext(builder.trunc(args[2], ir.IntType(32)), word)
+        timespec = ir.LiteralStructType([word, word])
+        timeout = cgutils.alloca_once(builder, timespec)
+        builder.store(ir.Constant(timespec, [SLEEP_NS // 10**9, SLEEP_NS % 10**9]), timeout)
+        _futex(builder, pointer, FUTEX_WAIT_PRIVATE, low, timeout)
         return context.get_dummy_value()
     return signature, codegen
 
