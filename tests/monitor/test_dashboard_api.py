@@ -19,6 +19,7 @@ from websockets.sync.client import connect
 
 from embevo.experiment.builders import network_spec, replicate_connectivity
 from embevo.experiment.config import parse_config
+from embevo.experiment.runner import Run
 from embevo.genome import ChromosomeLayout, enabled_sensors, network_genes
 from embevo.monitor.dashboard import HOST, PORT, views
 from embevo.monitor.dashboard.app import DashboardError, create_app
@@ -29,7 +30,7 @@ from embevo.ramnet import compile_tables
 from embevo.world.arena import load_arena
 from embevo.world.entered_cells import EnteredCells
 from tests.kits.commands import embevo, snapshot
-from tests.kits.dashboard import get, get_json, paced_run, recorded_run, serving
+from tests.kits.dashboard import exp3_config, get, get_json, paced_run, recorded_run, serving
 
 GENERATIONS = 6
 
@@ -227,7 +228,24 @@ def test_bad_queries_name_the_parameter(server):
         assert status == 400 and word in json.loads(body)["error"]
     status, body = get(server, "/api/season?replicate=0&generation=99")
     assert status == 404 and "generation 100" in json.loads(body)["error"]
-    assert get(server, "/api/generations?replicate=7")[0] == 404
+    status, body = get(server, "/api/generations?replicate=7")
+    assert status == 404 and "replicates 0 to 1" in json.loads(body)["error"]
+
+
+def test_a_run_before_its_first_generation_answers_empty_pages(tmp_path):
+    run = Run.start(exp3_config(3), tmp_path / "starting")
+    try:
+        with serving(tmp_path / "starting") as server:
+            page = get_json(server, "/api/generations?replicate=0")
+            assert (page["start"], page["stop"], page["total"]) == (0, 0, 0)
+            assert page["generations"] == page["average"] == page["navigates"] == []
+            assert get_json(server, "/api/summary")["generations_done"] == 0
+            assert get(server, "/api/generations?replicate=1")[0] == 404
+            run.step()
+            run.flush()
+            assert get_json(server, "/api/generations?replicate=0")["total"] == 1
+    finally:
+        run.close()
 
 
 def test_no_endpoint_writes_and_the_store_is_opened_read_only(server, run_folder):

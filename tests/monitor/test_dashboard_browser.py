@@ -11,11 +11,13 @@ import time
 
 import pytest
 
+from embevo.experiment.runner import Run
 from embevo.monitor.dashboard import views
 from embevo.monitor.store import STORE_NAME, Store
 from embevo.world.arena import load_arena
 from tests.kits.dashboard import (
     browser_page,
+    exp3_config,
     large_store,
     paced_run,
     preset_run,
@@ -177,6 +179,24 @@ def test_a_run_in_progress_gains_generations_without_reload(tmp_path, pages):
             assert page.page.locator("#live-state").inner_text().startswith("12 / 12")
             page.shot(tmp_path / "live.png")
             assert page.problems == []
+
+
+def test_a_page_opened_before_the_first_generation_waits_for_it(tmp_path, pages):
+    out = tmp_path / "starting"
+    run = Run.start(exp3_config(3), out)
+    try:
+        with serving(out) as server:
+            page = pages()
+            page.open(server.url)
+            assert page.state("window.embevo.data.generations.length") == 0
+            assert page.page.locator("#live-state").inner_text().startswith("0 / 3")
+            run.run()
+            page.wait_until("window.embevo.data.generations.length === 3", timeout=60_000)
+            assert page.state("window.embevo.charts.fitness.data[0].length") == 3
+            assert page.page.locator("#live-state").inner_text().startswith("3 / 3")
+            assert page.problems == []
+    finally:
+        run.close()
 
 
 def test_the_sweep_view_shows_one_line_per_grid_point(tmp_path, pages):

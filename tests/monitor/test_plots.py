@@ -3,6 +3,7 @@ matplotlib backend, and dead robots count in no average, best or threshold."""
 
 from __future__ import annotations
 
+import contextlib
 import os
 import subprocess
 import sys
@@ -196,6 +197,9 @@ def test_a_high_score_without_movement_is_warned_about():
 
         def per_season(self, replicate, column):
             return np.full(3, 0.01)
+
+        def snapshot(self):
+            return contextlib.nullcontext()
 
     assert "high fitness without movement" in movement_warning(Still())
 

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from embevo.fitness import COMMAND_NAMES
+from embevo.monitor.navigation import replicate_navigation
 from embevo.monitor.records import (
     FrameRecord,
     RobotRecord,
@@ -140,3 +141,46 @@ def test_npz_blobs_round_trip_stored_or_deflated():
         for name, array in arrays.items():
             np.testing.assert_array_equal(back[name], array)
             assert back[name].dtype == array.dtype
+
+
+def test_a_snapshot_holds_one_state_while_a_generation_lands(tmp_path):
+    writer = Store.create(tmp_path / STORE_NAME, META)
+    generation(writer, 0)
+    reader = Store.open_readonly(tmp_path / STORE_NAME)
+    try:
+        with reader.snapshot():
+            assert len(reader.per_robot(0, "coverage")) == 1
+            generation(writer, 1)
+            with reader.snapshot():
+                assert len(reader.per_robot(0, "coverage")) == 1
+            assert len(reader.per_season(0, "joint_coverage")) == 1
+        assert len(reader.per_robot(0, "coverage")) == 2
+        assert len(reader.per_season(0, "joint_coverage")) == 2
+    finally:
+        reader.close()
+        writer.close()
+
+
+def test_the_verdict_of_a_run_in_progress_reads_one_state(tmp_path, monkeypatch):
+    meta = {**META, "config": {"experiment": {"name": "t"}, "season": {"seconds": 60}}}
+    writer = Store.create(tmp_path / STORE_NAME, meta)
+    generation(writer, 0)
+    reader = Store.open_readonly(tmp_path / STORE_NAME)
+    read = reader.per_robot
+
+    def read_as_a_generation_lands(replicate: int, column: str) -> np.ndarray:
+        table = read(replicate, column)
+        if writer.generations_done() == 1:
+            generation(writer, 1)
+        return table
+
+    monkeypatch.setattr(reader, "per_robot", read_as_a_generation_lands)
+    try:
+        seen = replicate_navigation(reader, 0)
+        assert writer.generations_done() == 2
+        assert [len(m) for m in (seen.coverage, seen.loop_share, seen.metres_per_minute,
+                                 seen.joint_coverage, seen.navigates)] == [1] * 5
+        assert len(replicate_navigation(reader, 0).coverage) == 2
+    finally:
+        reader.close()
+        writer.close()

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import sys
 from collections.abc import Sequence
-from contextlib import contextmanager
+from contextlib import ExitStack, contextmanager
 from pathlib import Path
 from typing import Annotated
 
@@ -34,23 +34,27 @@ from embevo.monitor.store import STORE_NAME, Store, StoreError
 @contextmanager
 def subjects(outs: Sequence[Path]):
     """(name, records) of every run folder and of every grid point of every sweep folder
-    in `outs`, opened read-only; damage is a one-line error."""
+    in `outs`, opened read-only, each read as one snapshot (a run in progress adds
+    generations meanwhile); damage is a one-line error."""
     from embevo.monitor.sweep_store import SWEEP_STORE_NAME, SweepStore
 
     opened, found = [], []
     try:
-        for out in outs:
-            if (out / SWEEP_STORE_NAME).exists():
-                sweep = SweepStore.open_readonly(out / SWEEP_STORE_NAME)
-                opened.append(sweep)
-                found += [(p.label, sweep.view(p.point)) for p in sweep.points()]
-            else:
+        with ExitStack() as snapshots:
+            for out in outs:
+                if (out / SWEEP_STORE_NAME).exists():
+                    sweep = SweepStore.open_readonly(out / SWEEP_STORE_NAME)
+                    opened.append(sweep)
+                    snapshots.enter_context(sweep.snapshot())
+                    found += [(p.label, sweep.view(p.point)) for p in sweep.points()]
+                    continue
                 store = Store.open_readonly(out / STORE_NAME)
                 opened.append(store)
+                snapshots.enter_context(store.snapshot())
                 name = parse_config(store.meta()["config"],
                                     f"{store.path} (the stored config)").experiment.name
                 found.append((name, store))
-        yield found
+            yield found
     except (StoreError, ConfigError) as error:
         fail(str(error))
     finally:

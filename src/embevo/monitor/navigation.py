@@ -55,13 +55,15 @@ def replicate_navigation(store, replicate: int) -> Navigation:
     config = store.config_data()
     minutes = float(config["season"]["seconds"]) / 60.0
     limits = thresholds_of(config)
-    coverage = _median(store.per_robot(replicate, "coverage"))
+    with store.snapshot():
+        coverage = _median(store.per_robot(replicate, "coverage"))
+        loops = _median(store.per_robot(replicate, "loop_share"))
+        collisions = _median(store.per_robot(replicate, "collisions")) / minutes
+        metres = _median(store.per_robot(replicate, "distance")) / minutes
+        series = store.per_season(replicate, "joint_coverage")
     generations = len(coverage)
-    loops = _median(store.per_robot(replicate, "loop_share"))
-    collisions = _median(store.per_robot(replicate, "collisions")) / minutes
-    metres = _median(store.per_robot(replicate, "distance")) / minutes
     joint = np.full(generations, np.nan)
-    series = store.per_season(replicate, "joint_coverage")[:generations]
+    series = series[:generations]
     joint[:len(series)] = series
     seen = Navigation(coverage, loops, collisions, metres, joint,
                       np.zeros(generations, dtype=bool))

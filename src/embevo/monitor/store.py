@@ -136,6 +136,23 @@ class Records:
                 self._db.execute("PRAGMA journal_mode=DELETE")
         self._db.close()
 
+    @contextlib.contextmanager
+    def snapshot(self) -> Iterator[None]:
+        """Reads inside see one state of the records while a writer goes on adding
+        generations (one read transaction, which WAL keeps whole), so that measures read
+        one after another agree on how many generations there are. Nested, the outer one
+        holds."""
+        if self._db.in_transaction:
+            yield
+            return
+        with self._guard("begin a read"):
+            self._db.execute("BEGIN")
+        try:
+            yield
+        finally:
+            with contextlib.suppress(sqlite3.DatabaseError):
+                self._db.rollback()
+
     def columns(self, table: str) -> tuple[str, ...]:
         """The columns of one of the store's tables, in order."""
         with self._guard("read its tables"):

@@ -10,6 +10,7 @@ statistics and figures of runs work on it unchanged.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import sqlite3
 from collections.abc import Sequence
@@ -167,6 +168,10 @@ class PointView:
     def __init__(self, store: SweepStore, point: int) -> None:
         self.store, self.point = store, point
         self.path = store.path
+
+    def snapshot(self) -> contextlib.AbstractContextManager[None]:
+        """One state of the sweep's records for the reads inside (`Records.snapshot`)."""
+        return self.store.snapshot()
 
     def config_data(self) -> dict:
         """The grid point's resolved config (a plain table)."""

@@ -114,10 +114,12 @@ class Answers:
         self.open_store = open_store
 
     def within(self, read: Callable[..., dict | None], *args: int) -> dict | None:
-        """`read(store, *args)` on a store opened for this call alone."""
+        """`read(store, *args)` on a store opened for this call alone, in one snapshot of
+        it (a run in progress adds generations meanwhile)."""
         store = self.open_store()
         try:
-            return read(store, *args)
+            with store.snapshot():
+                return read(store, *args)
         finally:
             store.close()
 

@@ -115,11 +115,13 @@ def generations(store: Store, replicate: int, start: int = 0, stop: int | None =
     coverage and loop share, the population's average and best, what the robots did
     (metres and collisions a minute, population means), what an observer saw (the median
     robot's coverage and loop share, the joint coverage, whether the population
-    navigates) and the mating season's roles and partners."""
+    navigates) and the mating season's roles and partners. A replicate the run makes but
+    has not recorded yet (a run just started) is an empty page."""
     total = generations_done(store, replicate)
-    if total == 0:
-        raise NotFound(f"no replicate {replicate}; recorded: {store.replicates()}")
     config = store.config_data()
+    planned = int(config["experiment"]["replicates"])
+    if total == 0 and not 0 <= replicate < planned:
+        raise NotFound(f"no replicate {replicate}; the run makes replicates 0 to {planned - 1}")
     robots = individuals(config)
     minutes = float(config["season"]["seconds"]) / 60.0
     start, stop = _page(start, stop, total)
