@@ -21,10 +21,14 @@ exploring the arena; coverage and loops can.
 
 The compiled season keeps, per robot, its trail (each cell its centre enters, in order;
 `world.entered_cells` makes the season's sets of them), the distance travelled in the
-current window and a ring of the window's positions (`Observer`); the enclosing circle is
-worked out only at a window's end, and only when the window's bounding box leaves the
-verdict open. A trail is written only when a robot changes cell, so that the observer's
-memory and its cost per robot-step stay flat however many robots there are.
+current window, the bounding box of the window's positions and a ring of them
+(`Observer`); the enclosing circle is worked out only at a window's end, and only when
+the box leaves the verdict open. The ring holds each step's positions of all robots side
+by side, so that a step writes it in one run of memory (a window of positions per robot
+made every robot-step's write a cache miss among thousands of robots), and it is read
+back only for the windows the box leaves open. A trail is written only when a robot
+changes cell, so that the observer's memory and its cost per robot-step stay flat however
+many robots there are.
 `tests/world/reference_exploration.py` computes the same measures from a trajectory
 recorded every step, with a method of its own, to check them.
 """
@@ -52,6 +56,8 @@ LOOP_TRAVEL = 0.3
 """Distance (m) a robot must travel in a window for the window to be a loop."""
 LOOP_RADIUS = 0.2
 """Radius (m) of the circle a loop window's positions must fit in."""
+X0, X1, Y0, Y1 = range(4)
+"""A window's bounding box in `Observer.box`: least and greatest x, least and greatest y."""
 ORDER_SEED = 20080401
 """Seed of the fixed order in which the enclosing circle takes a window's points (an
 order with no pattern keeps the incremental algorithm's expected time linear)."""
@@ -108,14 +114,16 @@ def window_steps(step_seconds: float) -> int:
 
 TRAIL_ENTRY_BYTES = 4
 """A trail entry: one int32 cell index."""
+BOX_BYTES = 32
+"""A window's bounding box: four float64 (`Observer.box`)."""
 
 
 def observer_bytes(robots: int, steps: int, step_seconds: float) -> int:
     """Memory of the observer's arrays for `robots` robots in all (over every arena of a
     batch) for a season of `steps` control periods: a trail that can hold a cell a step,
-    a window ring and the counters."""
+    a window ring, the window's box and the counters."""
     return robots * (TRAIL_ENTRY_BYTES * (steps + 1) + 16 * (window_steps(step_seconds) + 1)
-                     + 40)
+                     + BOX_BYTES + 40)
 
 
 def new_observer(arenas: int, robots: int, reachable: np.ndarray,
@@ -130,7 +138,8 @@ def new_observer(arenas: int, robots: int, reachable: np.ndarray,
                     np.zeros((arenas, robots, 1), dtype=np.int32),
                     np.zeros((arenas, robots), dtype=np.int64),
                     np.zeros((arenas, robots), dtype=np.int64),
-                    np.zeros((arenas, robots, steps + 1, 2)), np.zeros((arenas, robots)),
+                    np.zeros((arenas, steps + 1, robots, 2)), np.zeros((arenas, robots, 4)),
+                    np.zeros((arenas, robots)),
                     np.zeros((arenas, robots), dtype=np.int64),
                     np.zeros(arenas, dtype=np.int64), np.zeros(arenas, dtype=np.int64),
                     order, float(LOOP_TRAVEL), float(LOOP_RADIUS))
@@ -164,7 +173,9 @@ def begin_watching(observer: Observer, pose: np.ndarray, steps: int = 0) -> Obse
     observer.entered[...] = 1
     observer.last[...] = cells
     observer.trail[..., 0] = cells
-    observer.ring[:, :, 0, :] = pose[..., :2]
+    observer.ring[:, 0] = pose[..., :2]
+    observer.box[..., X0] = observer.box[..., X1] = pose[..., 0]
+    observer.box[..., Y0] = observer.box[..., Y1] = pose[..., 1]
     observer.travel[...] = 0.0
     observer.loops[...] = 0
     observer.at[...] = 0
@@ -174,19 +185,25 @@ def begin_watching(observer: Observer, pose: np.ndarray, steps: int = 0) -> Obse
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
 def watch_robot(trail: np.ndarray, entered: np.ndarray, last: np.ndarray, ring: np.ndarray,
-                travel: np.ndarray, r: int, k: int, x: float, y: float, moved: float,
-                per_metre: float, nx: int, ny: int) -> None:
+                box: np.ndarray, travel: np.ndarray, r: int, k: int, x: float, y: float,
+                moved: float, per_metre: float, nx: int, ny: int) -> None:
     """The observer's part of one control period of robot r of one arena (its rows of
-    the observer's arrays): its centre is at (x, y) after moving `moved` metres, the k-th
-    step of the loop window; cells are 1 / `per_metre` wide. A cell other than the last
-    one goes on the robot's trail (which `with_room` made long enough)."""
+    the observer's arrays, and its place in the window's ring): its centre is at (x, y)
+    after moving `moved` metres, the k-th step of the loop window; cells are
+    1 / `per_metre` wide. A cell other than the last one goes on the robot's trail (which
+    `with_room` made long enough)."""
     cell = axis_cell(x, per_metre, nx) * ny + axis_cell(y, per_metre, ny)
     if cell != last[r]:
         last[r] = cell
         trail[r, entered[r]] = cell
         entered[r] += 1
-    ring[r, k, 0] = x
-    ring[r, k, 1] = y
+    ring[k, r, 0] = x
+    ring[k, r, 1] = y
+    edges = box[r]
+    edges[X0] = x if x < edges[X0] else edges[X0]
+    edges[X1] = x if x > edges[X1] else edges[X1]
+    edges[Y0] = y if y < edges[Y0] else edges[Y0]
+    edges[Y1] = y if y > edges[Y1] else edges[Y1]
     travel[r] += moved
 
 
@@ -196,15 +213,19 @@ def end_of_step(observer: Observer, b: int, first: int, past: int) -> None:
     window's end judge each one's loop and start its next window where the last one
     ended. The arena's count of the step is `count_step`'s, once every robot was judged
     (robots may be judged in lanes, `world.lanes`)."""
-    last = observer.ring.shape[2] - 1
+    last = observer.ring.shape[1] - 1
     if observer.at[b] + 1 < last:
         return
+    ring = observer.ring[b]
     for r in range(first, past):
-        ring = observer.ring[b, r]
+        edges = observer.box[b, r]
         if observer.travel[b, r] >= observer.loop_travel and fits_in_circle(
-                ring, observer.order, observer.loop_radius):
+                edges, ring[:, r], observer.order, observer.loop_radius):
             observer.loops[b, r] += 1
-        ring[0, 0], ring[0, 1] = ring[last, 0], ring[last, 1]
+        x, y = ring[last, r, 0], ring[last, r, 1]
+        ring[0, r, 0], ring[0, r, 1] = x, y
+        edges[X0] = edges[X1] = x
+        edges[Y0] = edges[Y1] = y
         observer.travel[b, r] = 0.0
 
 
@@ -212,7 +233,7 @@ def end_of_step(observer: Observer, b: int, first: int, past: int) -> None:
 def count_step(observer: Observer, b: int) -> None:
     """Count a control period into arena b's loop window; at its end, start the next."""
     k = observer.at[b] + 1
-    if k < observer.ring.shape[2] - 1:
+    if k < observer.ring.shape[1] - 1:
         observer.at[b] = k
     else:
         observer.windows[b] += 1
@@ -220,18 +241,12 @@ def count_step(observer: Observer, b: int) -> None:
 
 
 @kernel_part()
-def fits_in_circle(points: np.ndarray, order: np.ndarray, radius: float) -> bool:
-    """Whether every point (N, 2) lies within `radius` of one point: the bounding box
-    decides most windows; otherwise the smallest enclosing circle does."""
-    x0 = x1 = points[0, 0]
-    y0 = y1 = points[0, 1]
-    for i in range(1, points.shape[0]):
-        x, y = points[i, 0], points[i, 1]
-        x0 = x if x < x0 else x0
-        x1 = x if x > x1 else x1
-        y0 = y if y < y0 else y0
-        y1 = y if y > y1 else y1
-    width, height = x1 - x0, y1 - y0
+def fits_in_circle(box: np.ndarray, points: np.ndarray, order: np.ndarray,
+                   radius: float) -> bool:
+    """Whether every point (N, 2) lies within `radius` of one point, given the points'
+    bounding box (X0, X1, Y0, Y1): the box decides most windows; otherwise the smallest
+    enclosing circle does."""
+    width, height = box[X1] - box[X0], box[Y1] - box[Y0]
     if width > 2.0 * radius or height > 2.0 * radius:
         return False
     if width * width + height * height <= 4.0 * radius * radius:

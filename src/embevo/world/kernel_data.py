@@ -99,8 +99,9 @@ class Observer(NamedTuple):
     coverage cells of side `cell` (nx x ny, numbered ix * ny + iy); per arena and robot
     the cells its centre entered, in order (`trail`, of which `entered` are written, the
     latest also in `last`), the distance it travelled in the current loop window, the
-    loops counted, and the window's positions (`ring`, start included); per arena the
-    steps into the current window (`at`) and the whole windows so far; the order in which
+    loops counted and the bounding box of the window's positions (`box`); per arena the
+    window's positions of all its robots (`ring`, (steps + 1, robots, 2), start included),
+    the steps into the current window (`at`) and the whole windows so far; the order in which
     the enclosing circle takes a window's points; a loop's least travel and largest
     radius (m)."""
 
@@ -111,6 +112,7 @@ class Observer(NamedTuple):
     entered: np.ndarray
     last: np.ndarray
     ring: np.ndarray
+    box: np.ndarray
     travel: np.ndarray
     loops: np.ndarray
     at: np.ndarray

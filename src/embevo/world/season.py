@@ -84,7 +84,7 @@ def _arena_season(b: int, steps: int, lane: int, lanes: int, gate: np.ndarray,
     for r in range(lo, hi):
         table_code[r] = -1
     trail, entered, last = observer.trail[b], observer.entered[b], observer.last[b]
-    ring, travel = observer.ring[b], observer.travel[b]
+    ring, box, travel = observer.ring[b], observer.box[b], observer.travel[b]
     per_cell, cells_x, cells_y = 1.0 / observer.cell, observer.nx, observer.ny
     slot, every = recorder.slot[b], recorder.every
     rec_pose, rec_command, rec_code, rec_touching = recorder.pose, recorder.command, \
@@ -154,8 +154,8 @@ def _arena_season(b: int, steps: int, lane: int, lanes: int, gate: np.ndarray,
             st = status[b, r]
             moved = math.hypot(arena_pose[r, 0] - before[r, 0], arena_pose[r, 1] - before[r, 1])
             distance[b, r] += moved
-            watch_robot(trail, entered, last, ring, travel, r, window_step, arena_pose[r, 0],
-                        arena_pose[r, 1], moved, per_cell, cells_x, cells_y)
+            watch_robot(trail, entered, last, ring, box, travel, r, window_step,
+                        arena_pose[r, 0], arena_pose[r, 1], moved, per_cell, cells_x, cells_y)
             collided = touching[r] and (st[TOUCHING] == 0 or not rescuing[r])
             st[TOUCHING] = 1 if touching[r] else 0
             if collided:
