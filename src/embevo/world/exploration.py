@@ -199,11 +199,11 @@ def watch_robot(trail: np.ndarray, entered: np.ndarray, last: np.ndarray, ring: 
         entered[r] += 1
     ring[k, r, 0] = x
     ring[k, r, 1] = y
-    edges = box[r]
-    edges[X0] = x if x < edges[X0] else edges[X0]
-    edges[X1] = x if x > edges[X1] else edges[X1]
-    edges[Y0] = y if y < edges[Y0] else edges[Y0]
-    edges[Y1] = y if y > edges[Y1] else edges[Y1]
+    bounds = box[r]
+    bounds[X0] = x if x < bounds[X0] else bounds[X0]
+    bounds[X1] = x if x > bounds[X1] else bounds[X1]
+    bounds[Y0] = y if y < bounds[Y0] else bounds[Y0]
+    bounds[Y1] = y if y > bounds[Y1] else bounds[Y1]
     travel[r] += moved
 
 
@@ -218,14 +218,14 @@ def end_of_step(observer: Observer, b: int, first: int, past: int) -> None:
         return
     ring = observer.ring[b]
     for r in range(first, past):
-        edges = observer.box[b, r]
+        bounds = observer.box[b, r]
         if observer.travel[b, r] >= observer.loop_travel and fits_in_circle(
-                edges, ring[:, r], observer.order, observer.loop_radius):
+                bounds, ring[:, r], observer.order, observer.loop_radius):
             observer.loops[b, r] += 1
         x, y = ring[last, r, 0], ring[last, r, 1]
         ring[0, r, 0], ring[0, r, 1] = x, y
-        edges[X0] = edges[X1] = x
-        edges[Y0] = edges[Y1] = y
+        bounds[X0] = bounds[X1] = x
+        bounds[Y0] = bounds[Y1] = y
         observer.travel[b, r] = 0.0
 
 
