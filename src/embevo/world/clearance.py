@@ -87,6 +87,15 @@ against, beyond any rounding of the path's length."""
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
+def carried_bound_rules_out(x: float, y: float, distance: float, r: int,
+                            scratch: Scratch) -> bool:
+    """Whether robot r's last reading of the clearance field, carried to (x, y), still
+    says that nothing of the arena lies within `distance` (`arena_may_be_near`)."""
+    moved = abs(x - scratch.clear_x[r]) + abs(y - scratch.clear_y[r])
+    return scratch.clear_bound[r] - moved > distance + MOVED_SLACK
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def arena_may_be_near(x: float, y: float, distance: float, r: int, geometry: Geometry,
                       scratch: Scratch) -> bool:
     """Whether a wall or obstacle edge may lie within `distance` of (x, y), robot r's
@@ -99,9 +108,7 @@ def arena_may_be_near(x: float, y: float, distance: float, r: int, geometry: Geo
     robots each reading would be a cache miss. Otherwise the field is read again here
     and the reading kept. What a robot senses and touches is the same either way: the
     bound only spares looking at what is too far to matter."""
-    moved = abs(x - scratch.clear_x[r]) + abs(y - scratch.clear_y[r])
-    carried = scratch.clear_bound[r] - moved
-    if carried > distance + MOVED_SLACK:
+    if carried_bound_rules_out(x, y, distance, r, scratch):
         return False
     bound = clearance_at(x, y, geometry)
     scratch.clear_x[r], scratch.clear_y[r], scratch.clear_bound[r] = x, y, bound

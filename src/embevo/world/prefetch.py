@@ -18,6 +18,7 @@ from numba import types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
+from embevo.world.clearance import carried_bound_rules_out
 from embevo.world.geometry import cell_of
 from embevo.world.kernel_data import Geometry, Scratch
 
@@ -25,6 +26,9 @@ AHEAD = 12
 """How many robots ahead the look-ups are prefetched: enough for the loads to arrive
 before the robot is stepped (among 10,086 robots a step without prefetching took 1.05
 times as long as with it 4 ahead, 1.10 times as with it 12 ahead)."""
+EDGES_AHEAD = 6
+"""How many robots ahead the edges a robot's sensing reads are prefetched: fewer than
+`AHEAD`, so that where they lie (prefetched `AHEAD` robots before) is there to be read."""
 
 
 @intrinsic
@@ -65,3 +69,26 @@ def prefetch_senses(r: int, pose: np.ndarray, geometry: Geometry, scratch: Scrat
     _prefetch(geometry.clearance, cell_of(x, y, geometry.clear_cell, geometry.clear_nx,
                                           geometry.clear_ny))
     _prefetch(geometry.edges_at[:, 0], cell_of(x, y, geometry.cell, geometry.nx, geometry.ny))
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def prefetch_edges(r: int, pose: np.ndarray, reach: float, geometry: Geometry,
+                   scratch: Scratch) -> None:
+    """Prefetch the first rows of the edges robot r's sensing will read in its cell of the
+    obstacle grid, unless its carried clearance bound rules the arena out. Called fewer
+    robots ahead than `prefetch_senses`, whose prefetch of where the cell's rows start has
+    arrived by then."""
+    x, y = pose[r, 0], pose[r, 1]
+    if carried_bound_rules_out(x, y, reach, r, scratch):
+        return
+    c = cell_of(x, y, geometry.cell, geometry.nx, geometry.ny)
+    first, end = geometry.edges_at[c, 0], geometry.edges_at[c + 1, 0]
+    for row in range(first, end if end < first + 4 else first + 4, 2):
+        _prefetch(geometry.edges[:, 0], row)
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def prefetch_command(table: np.ndarray, code: int) -> None:
+    """Prefetch a robot's command-table entry for `code` (64 kB a robot: among thousands
+    of robots every entry read is a miss)."""
+    _prefetch(table, code)

@@ -38,7 +38,13 @@ from embevo.world.lanes import lane_robots, lane_scratch, lanes_for, meet, new_g
 from embevo.world.motion import integrate_facing, wheel_speeds
 from embevo.world.neighbours import clear_robots, file_robots
 from embevo.world.noise import step_key
-from embevo.world.prefetch import AHEAD, prefetch_senses
+from embevo.world.prefetch import (
+    AHEAD,
+    EDGES_AHEAD,
+    prefetch_command,
+    prefetch_edges,
+    prefetch_senses,
+)
 from embevo.world.rescue import rescue_plan
 from embevo.world.sensors import sensor_code
 from embevo.world.walk import next_leg
@@ -54,6 +60,10 @@ FAST, MEDIUM, RESCUE_SPEED = range(3)
 HOLD = HELD_STEPS[Command.TRS2]
 TRS2, TLS2 = int(Command.TRS2), int(Command.TLS2)
 FF, TRL, TLL = int(Command.FF), int(Command.TRL), int(Command.TLL)
+CHOOSING = -1
+"""A robot's command while its code is read and its command not yet looked up: a step
+senses all robots first and then looks their codes up, each robot's table entry asked for
+`AHEAD` robots before (`prefetch.prefetch_command`)."""
 
 
 @kernel()
@@ -98,6 +108,8 @@ def _arena_season(b: int, steps: int, lane: int, lanes: int, gate: np.ndarray,
         for r in range(lo, hi):
             if r + AHEAD < hi:
                 prefetch_senses(r + AHEAD, arena_pose, geometry, work)
+            if r + EDGES_AHEAD < hi:
+                prefetch_edges(r + EDGES_AHEAD, arena_pose, senses.reach, geometry, work)
             st = status[b, r]
             rescuing[r] = st[DRIVE_LEFT] > 0 or st[TURN_LEFT] > 0
             driving[r] = st[DRIVE_LEFT] > 0
@@ -122,22 +134,33 @@ def _arena_season(b: int, steps: int, lane: int, lanes: int, gate: np.ndarray,
                 command[r] = st[HOLD_COMMAND] = c
                 st[HOLD_LEFT] = held - 1
             else:
-                code = sensor_code(arena_pose, r, radius, geometry, senses, work, key,
-                                   cos_h[r], sin_h[r]) & code_mask[b, r]
-                st[CODE] = code
-                if code == table_code[r]:
-                    c = table_command[r]
-                else:
-                    c = tables[b, r, code]
-                    if c == UNSEEN:
-                        c = network_command(words[b, r], connectivity[b], groups, code)
-                        tables[b, r, code] = c
-                    table_code[r], table_command[r] = code, c
-                command[r] = c
-                if c == TRS2 or c == TLS2:
-                    st[HOLD_COMMAND] = c
-                    st[HOLD_LEFT] = HOLD - 1
+                st[CODE] = sensor_code(arena_pose, r, radius, geometry, senses, work, key,
+                                       cos_h[r], sin_h[r]) & code_mask[b, r]
+                command[r] = CHOOSING
+                continue
             left[r], right[r] = wheel_speeds(command[r], speeds[b, r, FAST], speeds[b, r, MEDIUM])
+        for r in range(lo, hi):
+            ahead = r + AHEAD
+            if ahead < hi and command[ahead] == CHOOSING and \
+                    status[b, ahead, CODE] != table_code[ahead]:
+                prefetch_command(tables[b, ahead], status[b, ahead, CODE])
+            if command[r] != CHOOSING:
+                continue
+            st = status[b, r]
+            code = st[CODE]
+            if code == table_code[r]:
+                c = table_command[r]
+            else:
+                c = tables[b, r, code]
+                if c == UNSEEN:
+                    c = network_command(words[b, r], connectivity[b], groups, code)
+                    tables[b, r, code] = c
+                table_code[r], table_command[r] = code, c
+            command[r] = c
+            if c == TRS2 or c == TLS2:
+                st[HOLD_COMMAND] = c
+                st[HOLD_LEFT] = HOLD - 1
+            left[r], right[r] = wheel_speeds(c, speeds[b, r, FAST], speeds[b, r, MEDIUM])
         if together:
             meet(gate, lanes)
         if lead:
