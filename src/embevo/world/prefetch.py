@@ -26,6 +26,10 @@ AHEAD = 12
 """How many robots ahead the look-ups are prefetched: enough for the loads to arrive
 before the robot is stepped (among 10,086 robots a step without prefetching took 1.05
 times as long as with it 4 ahead, 1.10 times as with it 12 ahead)."""
+TABLE_AHEAD = 48
+"""How many robots ahead a robot's command-table entry is prefetched, once every robot's
+code is read: looking a code up takes a few ns, so the entry is asked for many robots
+before."""
 EDGES_AHEAD = 6
 """How many robots ahead the edges a robot's sensing reads are prefetched: fewer than
 `AHEAD`, so that where they lie (prefetched `AHEAD` robots before) is there to be read."""

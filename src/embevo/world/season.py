@@ -41,6 +41,7 @@ from embevo.world.noise import step_key
 from embevo.world.prefetch import (
     AHEAD,
     EDGES_AHEAD,
+    TABLE_AHEAD,
     prefetch_command,
     prefetch_edges,
     prefetch_senses,
@@ -63,7 +64,7 @@ FF, TRL, TLL = int(Command.FF), int(Command.TRL), int(Command.TLL)
 CHOOSING = -1
 """A robot's command while its code is read and its command not yet looked up: a step
 senses all robots first and then looks their codes up, each robot's table entry asked for
-`AHEAD` robots before (`prefetch.prefetch_command`)."""
+`TABLE_AHEAD` robots before (`prefetch.prefetch_command`)."""
 
 
 @kernel()
@@ -140,7 +141,7 @@ def _arena_season(b: int, steps: int, lane: int, lanes: int, gate: np.ndarray,
                 continue
             left[r], right[r] = wheel_speeds(command[r], speeds[b, r, FAST], speeds[b, r, MEDIUM])
         for r in range(lo, hi):
-            ahead = r + AHEAD
+            ahead = r + TABLE_AHEAD
             if ahead < hi and command[ahead] == CHOOSING and \
                     status[b, ahead, CODE] != table_code[ahead]:
                 prefetch_command(tables[b, ahead], status[b, ahead, CODE])
