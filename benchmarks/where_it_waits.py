@@ -63,7 +63,8 @@ def _text_symbols(obj: Path) -> dict[str, tuple[int, int]]:
 
 def write_perf_map() -> list[tuple[int, int, str, Path, int]]:
     """Write /tmp/perf-PID.map for every compiled kernel loaded from the cache; return
-    (address, size, name, object file, offset in it) per function."""
+    (address, size, name, object file, offset in it) per function. The object code is
+    read from embevo's own numba cache files, unpickled as numba itself loads them."""
     import gc
 
     from numba.core.dispatcher import Dispatcher
@@ -233,7 +234,8 @@ def main() -> None:
     samples = [(int(p[0], 16), _outside(p[1:])) for p in map(str.split, script.splitlines())
                if p]
     report(samples, Path(ready[1]), ns, args.top)
-    data.unlink(missing_ok=True)
+    for done in (data, Path(ready[1]), Path(f"/tmp/perf-{process.pid}.map")):
+        done.unlink(missing_ok=True)
 
 
 if __name__ == "__main__":
