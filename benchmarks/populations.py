@@ -17,6 +17,9 @@ Prints two tables:
   protocol calls robot after robot on one channel every robot hears; the local protocols
   (`mating.protocol` neighbourhood and gossip, 3 hops) use a 1 m radio range with carrier
   sense and 6 s call windows (as the swarm-1000 preset).
+Before and after the working season's table it prints the wait of a random read in
+512 MiB (`memory_latency.py`): a large arena's speed follows the machine's memory, which
+other machines' work shares and slows at times, the six-robot step follows its cores.
 Run: .venv/bin/python benchmarks/populations.py [--largest N] [--no-mating] [--threads T]
 """
 
@@ -37,6 +40,7 @@ from embevo.fitness import rules_named
 from embevo.ramnet import Networks, NetworkSpec, connectivity_matrix
 from embevo.world import BatchWorld, SensorModel, load_arena
 from embevo.world.tiling import arena_toml, population_arena
+from memory_latency import chase_ring, random_read_ns
 
 POPULATIONS = (6, 96, 1014, 10086)
 """6 k^2 robots for k = 1, 4, 13, 41: the tiled arenas nearest 6, 100, 1,000 and 10,000."""
@@ -77,13 +81,24 @@ def season_seconds(robots: int) -> tuple[float, float]:
     built = time.perf_counter() - start
     world.configure(networks=networks)
     world.working_season(0.1)
+    return season_wall(world, networks, seasons_for(robots)), built
+
+
+def seasons_for(robots: int) -> int:
+    """How many SEASON s seasons of `robots` robots make ROBOT_STEPS (at least REPEATS)."""
+    return max(REPEATS, math.ceil(ROBOT_STEPS / (robots * SEASON / 0.01)))
+
+
+def season_wall(world: BatchWorld, networks: Networks, seasons: int) -> float:
+    """Median wall time of `seasons` SEASON s working seasons of a built world, each
+    begun from the same networks."""
     walls = []
-    for _ in range(max(REPEATS, math.ceil(ROBOT_STEPS / (robots * SEASON / 0.01)))):
+    for _ in range(seasons):
         world.configure(networks=networks)
         start = time.perf_counter()
         world.working_season(SEASON)
         walls.append(time.perf_counter() - start)
-    return float(np.median(walls)), built
+    return float(np.median(walls))
 
 
 def mating_season(robots: int, out: Path, protocol: str) -> tuple[float, float]:
@@ -120,6 +135,9 @@ def main() -> None:
             parser.error(f"--threads must be 1 to {numba.config.NUMBA_NUM_THREADS}")
         numba.set_num_threads(args.threads)
     largest = args.largest
+    ring = chase_ring()
+    print(f"the machine's memory now: a random read in 512 MiB waits "
+          f"{random_read_ns(ring):.1f} ns")
     print(f"working season, {SEASON:.0f} s, one arena at the chapter's density, "
           f"{numba.get_num_threads()} thread{'s' if numba.get_num_threads() > 1 else ''}:")
     print("      N   arena   wall (s)   ns per robot-step   vs N = 6   x real time   built (s)")
@@ -135,6 +153,9 @@ def main() -> None:
         base = base or per_step
         print(f"  {robots:5d}  {side:5.1f} m  {wall:9.3f}  {per_step:18.1f}  "
               f"{per_step / base:8.2f}  {SEASON / wall:11.1f}  {built:10.1f}")
+    print(f"the machine's memory after: a random read in 512 MiB waits "
+          f"{random_read_ns(ring):.1f} ns")
+    del ring
     if args.no_mating:
         return
     print("mating season at 1200 bit/s, per protocol:")
