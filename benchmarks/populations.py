@@ -40,7 +40,7 @@ from embevo.fitness import rules_named
 from embevo.ramnet import Networks, NetworkSpec, connectivity_matrix
 from embevo.world import BatchWorld, SensorModel, load_arena
 from embevo.world.tiling import arena_toml, population_arena
-from memory_latency import chase_ring, random_read_ns
+from memory_latency import MIB, chase_ring, random_read_ns
 
 POPULATIONS = (6, 96, 1014, 10086)
 """6 k^2 robots for k = 1, 4, 13, 41: the tiled arenas nearest 6, 100, 1,000 and 10,000."""
@@ -82,6 +82,11 @@ def season_seconds(robots: int) -> tuple[float, float]:
     world.configure(networks=networks)
     world.working_season(0.1)
     return season_wall(world, networks, seasons_for(robots)), built
+
+
+def per_robot_step_ns(wall: float, robots: int) -> float:
+    """ns a robot-step of a SEASON s season of `robots` robots that took `wall` s."""
+    return wall / (robots * SEASON / 0.01) * 1e9
 
 
 def seasons_for(robots: int) -> int:
@@ -136,7 +141,7 @@ def main() -> None:
         numba.set_num_threads(args.threads)
     largest = args.largest
     ring = chase_ring()
-    print(f"the machine's memory now: a random read in 512 MiB waits "
+    print(f"the machine's memory now: a random read in {MIB} MiB waits "
           f"{random_read_ns(ring):.1f} ns")
     print(f"working season, {SEASON:.0f} s, one arena at the chapter's density, "
           f"{numba.get_num_threads()} thread{'s' if numba.get_num_threads() > 1 else ''}:")
@@ -149,11 +154,11 @@ def main() -> None:
         except (ConfigError, MemoryError, ValueError) as error:
             print(f"  {robots:5d}  {side:5.1f} m  refused: {error}")
             continue
-        per_step = wall / (robots * SEASON / 0.01) * 1e9
+        per_step = per_robot_step_ns(wall, robots)
         base = base or per_step
         print(f"  {robots:5d}  {side:5.1f} m  {wall:9.3f}  {per_step:18.1f}  "
               f"{per_step / base:8.2f}  {SEASON / wall:11.1f}  {built:10.1f}")
-    print(f"the machine's memory after: a random read in 512 MiB waits "
+    print(f"the machine's memory after: a random read in {MIB} MiB waits "
           f"{random_read_ns(ring):.1f} ns")
     del ring
     if args.no_mating:

@@ -21,15 +21,17 @@ import time
 import numpy as np
 
 from memory_latency import chase_ring, random_read_ns
-from populations import SEASON, random_networks, season_wall, seasons_for, tiled_world
+from populations import (
+    SEASON,
+    per_robot_step_ns,
+    random_networks,
+    season_wall,
+    seasons_for,
+    tiled_world,
+)
 
 GOAL = 5.0
 """Times real time the issue asked of 10,000 robots."""
-
-
-def per_robot_step_ns(wall: float, robots: int) -> float:
-    """ns a robot-step of a SEASON s season that took `wall` s."""
-    return wall / (robots * SEASON / 0.01) * 1e9
 
 
 def main() -> None:
