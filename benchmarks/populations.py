@@ -75,13 +75,21 @@ def tiled_world(robots: int) -> BatchWorld:
 def season_seconds(robots: int) -> tuple[float, float]:
     """(median wall time of a SEASON s working season of `robots` robots, wall time to
     build their arena and world)."""
+    world, networks, built = ready_world(robots)
+    return season_wall(world, networks, seasons_for(robots)), built
+
+
+def ready_world(robots: int) -> tuple[BatchWorld, Networks, float]:
+    """A `tiled_world` configured with its `random_networks` and stepped a tenth of a
+    second, so that every kernel is loaded before anything is timed; with the wall time
+    its arena and world took to build."""
     networks = random_networks(robots)
     start = time.perf_counter()
     world = tiled_world(robots)
     built = time.perf_counter() - start
     world.configure(networks=networks)
     world.working_season(0.1)
-    return season_wall(world, networks, seasons_for(robots)), built
+    return world, networks, built
 
 
 def per_robot_step_ns(wall: float, robots: int) -> float:

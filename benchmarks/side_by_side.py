@@ -33,17 +33,15 @@ STEP = 0.01
 
 
 def worker(robots: int, threads: int, season: float) -> None:
-    """Build the world (`populations.tiled_world`), say "ready", then step a season for
+    """Build the world (`populations.ready_world`), say "ready", then step a season for
     every line read and print its ns per robot-step (embevo imported from PYTHONPATH:
     the tree under test)."""
     import numba
 
-    from populations import random_networks, tiled_world
+    from populations import ready_world
 
     numba.set_num_threads(threads)
-    networks, world = random_networks(robots), tiled_world(robots)
-    world.configure(networks=networks)
-    world.working_season(0.1)
+    world, networks, _ = ready_world(robots)
     print("ready", flush=True)
     for _ in sys.stdin:
         world.configure(networks=networks)

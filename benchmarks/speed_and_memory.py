@@ -24,10 +24,9 @@ from memory_latency import chase_ring, random_read_ns
 from populations import (
     SEASON,
     per_robot_step_ns,
-    random_networks,
+    ready_world,
     season_wall,
     seasons_for,
-    tiled_world,
 )
 
 GOAL = 5.0
@@ -44,12 +43,7 @@ def main() -> None:
     if args.robots < 6:
         parser.error("--robots must be at least 6")
     ring = chase_ring()
-    worlds = {}
-    for robots in (6, args.robots):
-        networks, world = random_networks(robots), tiled_world(robots)
-        world.configure(networks=networks)
-        world.working_season(0.1)
-        worlds[robots] = world, networks
+    worlds = {robots: ready_world(robots)[:2] for robots in (6, args.robots)}
     print(f"{args.robots} robots, one {SEASON:.0f} s season a run; ns a robot-step:")
     print("  time       memory (ns)   six robots   N robots   N / six   x real time")
     rows = []
