@@ -52,6 +52,8 @@ PROTOCOLS = {"chapter": {}, "neighbourhood": {"window": 6.0},
              "gossip": {"window": 6.0, "hops": 3}}
 LOCAL_RADIO = {"range": 1.0, "carrier_sense": True}
 SEASON = 20.0
+STEP = 0.01
+"""The control period (s) of every arena here."""
 REPEATS = 3
 ROBOT_STEPS = 1_000_000
 
@@ -92,14 +94,19 @@ def ready_world(robots: int) -> tuple[BatchWorld, Networks, float]:
     return world, networks, built
 
 
-def per_robot_step_ns(wall: float, robots: int) -> float:
-    """ns a robot-step of a SEASON s season of `robots` robots that took `wall` s."""
-    return wall / (robots * SEASON / 0.01) * 1e9
+def robot_steps(robots: int, season: float = SEASON) -> float:
+    """Robot-steps in a `season` s working season of `robots` robots (10 ms steps)."""
+    return robots * season / STEP
+
+
+def per_robot_step_ns(wall: float, robots: int, season: float = SEASON) -> float:
+    """ns a robot-step of a `season` s season of `robots` robots that took `wall` s."""
+    return wall / robot_steps(robots, season) * 1e9
 
 
 def seasons_for(robots: int) -> int:
     """How many SEASON s seasons of `robots` robots make ROBOT_STEPS (at least REPEATS)."""
-    return max(REPEATS, math.ceil(ROBOT_STEPS / (robots * SEASON / 0.01)))
+    return max(REPEATS, math.ceil(ROBOT_STEPS / robot_steps(robots)))
 
 
 def season_wall(world: BatchWorld, networks: Networks, seasons: int) -> float:

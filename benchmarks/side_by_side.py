@@ -29,7 +29,6 @@ import time
 from pathlib import Path
 
 HERE = Path(__file__).resolve()
-STEP = 0.01
 
 
 def worker(robots: int, threads: int, season: float) -> None:
@@ -38,7 +37,7 @@ def worker(robots: int, threads: int, season: float) -> None:
     the tree under test)."""
     import numba
 
-    from populations import ready_world
+    from populations import per_robot_step_ns, ready_world
 
     numba.set_num_threads(threads)
     world, networks, _ = ready_world(robots)
@@ -48,7 +47,7 @@ def worker(robots: int, threads: int, season: float) -> None:
         start = time.perf_counter()
         world.working_season(season)
         wall = time.perf_counter() - start
-        print(f"{wall / (robots * season / STEP) * 1e9:.3f}", flush=True)
+        print(f"{per_robot_step_ns(wall, robots, season):.3f}", flush=True)
 
 
 def _start(src: Path, args: argparse.Namespace) -> subprocess.Popen:

@@ -20,6 +20,7 @@ import time
 
 import numpy as np
 
+from embevo.world.tiling import tiles_for
 from memory_latency import chase_ring, random_read_ns
 from populations import (
     SEASON,
@@ -40,8 +41,10 @@ def main() -> None:
     args = parser.parse_args()
     if args.runs < 3:
         parser.error("--runs must be at least 3")
-    if args.robots < 6:
-        parser.error("--robots must be at least 6")
+    try:
+        tiles_for(args.robots)
+    except ValueError as error:
+        parser.error(f"--robots: {error}")
     ring = chase_ring()
     worlds = {robots: ready_world(robots)[:2] for robots in (6, args.robots)}
     print(f"{args.robots} robots, one {SEASON:.0f} s season a run; ns a robot-step:")
