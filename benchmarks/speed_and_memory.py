@@ -7,8 +7,9 @@ season (enough 20 s seasons for a million robot-steps; its data fits the caches,
 times the cores), one 20 s season of the N robots, and the memory's wait again. Prints a
 row a run (ns a robot-step, the N robots' cost over the six's, their speed over real
 time), then how many runs reached five times real time, split at the median of the
-memory's wait (the mean of its two readings around the run), and how the N-robot step
-goes with each: the correlation with the memory's wait and with the six-robot step.
+memory's wait (the mean of its two readings around the run), how many kept the N-robot
+step within 1.5 times the six-robot one, and how the N-robot step goes with each: the
+correlation with the memory's wait and with the six-robot step.
 
 Run: .venv/bin/python benchmarks/speed_and_memory.py [--runs K] [--robots N]
 """
@@ -32,6 +33,9 @@ from populations import (
 
 GOAL = 5.0
 """Times real time the issue asked of 10,000 robots."""
+COST_GOAL = 1.5
+"""At most this many times the six-robot robot-step, the issue asked of a robot-step among
+10,000 robots."""
 
 
 def main() -> None:
@@ -70,6 +74,10 @@ def main() -> None:
               f"{memory[runs].max():.1f} ns): {int((speed[runs] >= GOAL).sum())} of "
               f"{len(runs)}, median {np.median(speed[runs]):.1f} times, "
               f"{np.median(large[runs]):.1f} ns a robot-step")
+    cost = large / six
+    print(f"runs whose N-robot step is within {COST_GOAL} times the six-robot one: "
+          f"{int((cost <= COST_GOAL).sum())} of {len(rows)} (median {np.median(cost):.2f}, "
+          f"{cost.min():.2f} to {cost.max():.2f})")
     print(f"correlation of the N-robot step with the memory's wait "
           f"{np.corrcoef(memory, large)[0, 1]:.2f}, with the six-robot step "
           f"{np.corrcoef(six, large)[0, 1]:.2f}")
