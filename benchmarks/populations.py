@@ -71,7 +71,8 @@ def tiled_world(robots: int) -> BatchWorld:
     chapter's Experiment 1 rules and noisy medium sensors."""
     return BatchWorld(population_arena(load_arena("complex"), robots),
                       rules_named("chapter-exp1"), robots=robots, seed=robots,
-                      sensors=SensorModel("medium", noise_sd=0.005, false_rate=0.001))
+                      sensors=SensorModel("medium", noise_sd=0.005, false_rate=0.001),
+                      step_seconds=STEP)
 
 
 def season_seconds(robots: int) -> tuple[float, float]:
@@ -109,16 +110,18 @@ def seasons_for(robots: int) -> int:
     return max(REPEATS, math.ceil(ROBOT_STEPS / robot_steps(robots)))
 
 
+def timed_season(world: BatchWorld, networks: Networks, season: float = SEASON) -> float:
+    """Wall time of one `season` s working season of a built world, begun from
+    `networks` (so that every season timed starts from the same command tables)."""
+    world.configure(networks=networks)
+    start = time.perf_counter()
+    world.working_season(season)
+    return time.perf_counter() - start
+
+
 def season_wall(world: BatchWorld, networks: Networks, seasons: int) -> float:
-    """Median wall time of `seasons` SEASON s working seasons of a built world, each
-    begun from the same networks."""
-    walls = []
-    for _ in range(seasons):
-        world.configure(networks=networks)
-        start = time.perf_counter()
-        world.working_season(SEASON)
-        walls.append(time.perf_counter() - start)
-    return float(np.median(walls))
+    """Median wall time of `seasons` SEASON s working seasons of a built world."""
+    return float(np.median([timed_season(world, networks) for _ in range(seasons)]))
 
 
 def mating_season(robots: int, out: Path, protocol: str) -> tuple[float, float]:

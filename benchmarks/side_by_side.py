@@ -25,7 +25,6 @@ import os
 import statistics
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 HERE = Path(__file__).resolve()
@@ -37,16 +36,13 @@ def worker(robots: int, threads: int, season: float) -> None:
     the tree under test)."""
     import numba
 
-    from populations import per_robot_step_ns, ready_world
+    from populations import per_robot_step_ns, ready_world, timed_season
 
     numba.set_num_threads(threads)
     world, networks, _ = ready_world(robots)
     print("ready", flush=True)
     for _ in sys.stdin:
-        world.configure(networks=networks)
-        start = time.perf_counter()
-        world.working_season(season)
-        wall = time.perf_counter() - start
+        wall = timed_season(world, networks, season)
         print(f"{per_robot_step_ns(wall, robots, season):.3f}", flush=True)
 
 

@@ -29,6 +29,7 @@ from populations import (
     ready_world,
     season_wall,
     seasons_for,
+    timed_season,
 )
 
 GOAL = 5.0
@@ -58,7 +59,7 @@ def main() -> None:
         clock = time.strftime("%H:%M:%S")
         before = random_read_ns(ring)
         six = per_robot_step_ns(season_wall(*worlds[6], seasons_for(6)), 6)
-        wall = season_wall(*worlds[args.robots], 1)
+        wall = timed_season(*worlds[args.robots])
         large = per_robot_step_ns(wall, args.robots)
         after = random_read_ns(ring)
         rows.append(((before + after) / 2, six, large, SEASON / wall))
